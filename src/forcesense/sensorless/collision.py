@@ -53,6 +53,7 @@ once per collision at detection and ``on_release(event)`` once when it ends: the
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -71,6 +72,7 @@ __all__ = [
 ]  # fmt: skip
 
 FEATURES = ("base", "velocity", "acceleration", "mass", "com")
+_NO_JOINTS = np.zeros(0, dtype=np.intp)
 Identify = Callable[[str, FloatArray, FloatArray], object]
 
 
@@ -136,7 +138,7 @@ class CollisionThresholds:
 
 
 class _Features:
-    """Per-sample features φ (nv, 5) with the envelope follower; differentiates q̇ if needed."""
+    """Per-sample features φ, (5, nv) by row in ``FEATURES`` order, with their envelope."""
 
     def __init__(self, robot: RobotModel | None, release_time: float) -> None:
         self.robot, self.release = robot, release_time
@@ -153,27 +155,37 @@ class _Features:
         self.env: FloatArray | None = None
         self.dq_prev: FloatArray | None = None
         self.ddq = np.zeros(0)
+        self._dt = self._decay = self._a = -1.0
 
     def __call__(self, t: float, q: FloatArray, dq: FloatArray, ddq: FloatArray | None) -> FloatArray:  # noqa: E501  # fmt: skip
         dt = 0.0 if self.t is None else t - self.t
         if dt < 0:  # a new segment (calibration runs joined): start the envelope afresh
             self.reset()
             dt = 0.0
+        if dt != self._dt:  # the factors of this interval (constant at a fixed rate)
+            self._dt = dt
+            self._a = math.exp(-dt / 0.01)
+            self._decay = math.exp(-dt / self.release) if self.release > 0 else 0.0
         if ddq is None:  # first-order filtered difference, time constant 10 ms
             if self.dq_prev is None or dt <= 0:
                 self.ddq = np.zeros_like(dq)
             else:
-                a = np.exp(-dt / 0.01)
-                self.ddq = a * self.ddq + (1 - a) * (dq - self.dq_prev) / dt
+                a = self._a
+                self.ddq = a * self.ddq + ((1 - a) / dt) * (dq - self.dq_prev)
             ddq = self.ddq
         self.dq_prev = dq
-        phi = np.zeros((len(q), 5))
-        phi[:, 0], phi[:, 1], phi[:, 2] = 1.0, np.abs(dq), np.abs(ddq)
+        phi = np.empty((5, len(q)))  # (feature, joint): rows are contiguous
+        phi[0] = 1.0
+        np.abs(dq, out=phi[1])
+        np.abs(ddq, out=phi[2])
         if self.robot is not None:
             y = np.abs(pin.computeJointTorqueRegressor(self.robot.model, self.robot.data, q, dq, ddq))  # noqa: E501  # fmt: skip
-            phi[:, 3], phi[:, 4] = y @ self.abs_pi, y @ self.mass_on_com
+            np.dot(y, self.abs_pi, out=phi[3])
+            np.dot(y, self.mass_on_com, out=phi[4])
+        else:
+            phi[3:] = 0.0
         if self.env is not None and self.release > 0:
-            phi = np.maximum(phi, self.env * np.exp(-dt / self.release))
+            np.maximum(phi, self.env * self._decay, out=phi)
         self.t, self.env = t, phi
         return phi
 
@@ -182,6 +194,16 @@ def _joint_state(s: JointSample, nv: int) -> tuple[FloatArray, FloatArray, Float
     q = as_float_array(s.q, "sample.q", shape=(nv,))
     dq = as_float_array(s.dq, "sample.dq", shape=(nv,))
     return q, dq, None if s.ddq is None else as_float_array(s.ddq, "sample.ddq", shape=(nv,))
+
+
+def _fast_arrays(shape: tuple[int], *xs: object) -> bool:
+    """True when every x is a float64 ndarray of ``shape`` with finite values (cheap test)."""
+    total = 0.0
+    for x in xs:
+        if type(x) is not np.ndarray or x.shape != shape or x.dtype != np.float64:
+            return False
+        total += x.dot(x)  # NaN/Inf anywhere makes the sum non-finite
+    return math.isfinite(total)
 
 
 def _envelope(phi: FloatArray, y: FloatArray, per_joint: int, rows: int = 1500) -> FloatArray:
@@ -303,7 +325,7 @@ def calibrate_thresholds(
     if positive(margin, "margin") < 1:
         raise InputError(f"margin must be ≥ 1, got {margin}", field="margin")
     feats = _Features(robot, positive(release_time, "release_time", unit="s"))
-    phi = np.stack([feats(float(s.t), *_joint_state(s, nv)) for s in samples])[mask]
+    phi = np.stack([feats(float(s.t), *_joint_state(s, nv)).T for s in samples])[mask]
     tau = tau[mask]
     smooth = _moving_average(tau, 41)
     sigma = 1.4826 * np.median(np.abs(tau - smooth), axis=0) / np.sqrt(1 - 1 / 41)
@@ -505,7 +527,9 @@ class CollisionDetector:
         self._parents = [int(p) - 1 for p in robot.model.parents[1:]]
         model = robot if thresholds.needs_model else None
         self._features = _Features(model, thresholds.release_time)
-        self._c = thresholds.matrix
+        self._c_rows = np.ascontiguousarray(thresholds.matrix.T)  # (5, nv)
+        self._zeros = np.zeros(robot.nv)
+        self._zeros.setflags(write=False)
         self.reset()
 
     def reset(self) -> None:
@@ -553,28 +577,37 @@ class CollisionDetector:
                 time not increasing, or an estimate paired with another sample's time.
         """
         nv = self.robot.nv
-        tau = as_float_array(estimate.tau_ext, "estimate.tau_ext", ndim=1)
-        if tau.shape != (nv,):
-            raise ShapeError(f"estimate.tau_ext has {tau.shape[0]} values, the robot {nv} "
-                             f"joints ({', '.join(self.robot.joint_names)})",
-                             field="estimate.tau_ext")  # fmt: skip
+        tau, q, dq, ddq = estimate.tau_ext, sample.q, sample.dq, sample.ddq
+        shape = (nv,)
+        if not (_fast_arrays(shape, tau, q, dq) and (ddq is None or _fast_arrays(shape, ddq))):
+            tau = as_float_array(estimate.tau_ext, "estimate.tau_ext", ndim=1)
+            if tau.shape != shape:
+                raise ShapeError(f"estimate.tau_ext has {tau.shape[0]} values, the robot {nv} "
+                                 f"joints ({', '.join(self.robot.joint_names)})",
+                                 field="estimate.tau_ext")  # fmt: skip
+            q, dq, ddq = _joint_state(sample, nv)
         t = float(estimate.t)
-        if not np.isfinite(t) or abs(t - float(sample.t)) > 1e-6:
+        if not math.isfinite(t) or abs(t - float(sample.t)) > 1e-6:
             msg = f"estimate at t = {t} s paired with the sample at t = {sample.t} s"
             raise InputError(msg + "; pass each estimate with its own sample", field="t")
+        return self._step(t, q, dq, ddq, tau, bool(estimate.valid))  # type: ignore[arg-type]
+
+    def _step(self, t: float, q: FloatArray, dq: FloatArray, ddq: FloatArray | None,
+              tau: FloatArray, ok: bool) -> CollisionState:  # fmt: skip
+        """:meth:`update` on checked arrays ((nv,) float64, finite; not modified later)."""
         if self._t is not None and t <= self._t:
             msg = f"time went from {self._t} s to {t} s; samples must come in increasing time"
             raise InputError(msg + " (reset() before a new recording)", field="t")
-        q, dq, ddq = _joint_state(sample, nv)
         dt = 0.0 if self._t is None else t - self._t
-        self._t, ok = t, bool(estimate.valid)
-        phi = self._features(t, q, dq, ddq)
-        thr = np.einsum("jf,jf->j", phi, self._c)
-        ratio = np.abs(tau) / thr if ok else np.zeros(nv)
+        self._t = t
+        phi = self._features(t, q, dq, ddq)  # (5, nv)
+        thr = (phi * self._c_rows).sum(axis=0)
+        ratio = np.abs(tau) / thr if ok else self._zeros
         dev_thr = thr  # what deviations from the baseline b are measured against
+        dev = None  # |τ̂ − b|/dev_thr, once computed
         armed = self._still >= self.baseline_time
         if self.still_velocity is not None and self._active is None:
-            if float(phi[:, 1].max()) < self.still_velocity:  # still
+            if float(phi[1].max()) < self.still_velocity:  # still
                 if self._still == 0.0:  # the robot stops: average the residual afresh
                     self._n_base = 0
                 self._still, self._moved = self._still + max(dt, 1e-9), 0.0
@@ -587,15 +620,19 @@ class CollisionDetector:
             armed = self._still >= self.baseline_time
             if armed and ok:
                 dev_thr = self._dev_thr(thr)
-                ratio = np.maximum(ratio, np.abs(tau - self._base) / dev_thr)
+                dev = np.abs(tau - self._base) / dev_thr
+                ratio = np.maximum(ratio, dev)
         elif armed:
             dev_thr = self._dev_thr(thr)  # an event detected at rest ends at rest
-        alarm = np.flatnonzero(ratio > 1.0)
+        level = float(ratio.max())
+        alarm = np.flatnonzero(ratio > 1.0) if level > 1.0 else _NO_JOINTS
         if ok:  # 5 ms average for isolation: noise peaks shrink, impacts do not
-            a = np.exp(-dt / 0.005)
+            a = math.exp(-dt / 0.005)
             self._smooth = a * self._smooth + (1 - a) * tau
         if self._active is None and ok:
-            if float((np.abs(tau - self._base) / dev_thr).max()) < self.onset_fraction:
+            if dev is None:
+                dev = np.abs(tau - self._base) / dev_thr
+            if float(dev.max()) < self.onset_fraction:
                 self._onset_t = None  # quiet: a rise starts after this sample
             elif self._onset_t is None:
                 self._onset_t = t
@@ -629,7 +666,7 @@ class CollisionDetector:
         return CollisionState(
             t, self._active is not None, None if ev is None else ev.onset,
             None if ev is None else ev.detected_at, None if ev is None else ev.latency,
-            tuple(int(i) for i in alarm), float(ratio.max()), thr, iso, self._events,
+            tuple(alarm.tolist()), level, thr, iso, self._events,
             self._ident if self._active is not None else None,
         )  # fmt: skip
 
