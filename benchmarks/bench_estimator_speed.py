@@ -17,8 +17,14 @@ Beside them, measured in the same run on the same samples:
   forces, gravity), if the ``idyntree`` package is installed. iDynTree has no Coriolis matrix, so
   Cᵀ·q̇ = Ṁ·q̇ − C·q̇ with Ṁ ≈ (M_k − M_{k−1})/h.
 
-Targets: observer update ≤ 15 µs median (the issue's budget for observer + contact wrench +
-detection; the observer's share must be well below), replay ≥ 100,000 samples/s.
+* the whole chain, median µs per ``ContactMonitor.update`` (observer + point force at the
+  flange + collision detection with thresholds calibrated on the first half of the recording),
+  beside the same chain written plainly (the baseline observer, ``numpy.linalg.lstsq`` on the
+  flange Jacobian from ``pin.computeFrameJacobian``, |r| > θ) and with iDynTree (its observer
+  and its frame Jacobian, ``lstsq``, |r| > θ).
+
+Targets: one update of the whole chain (observer + contact wrench + detection) ≤ 15 µs median,
+replay ≥ 100,000 samples/s.
 
 Usage::
 
@@ -42,10 +48,13 @@ import numpy as np
 import pinocchio as pin
 
 from forcesense.robot import load_robot
+from forcesense.sensorless.collision import CollisionDetector, calibrate_thresholds
+from forcesense.sensorless.contact import ContactWrenchEstimator
 from forcesense.sensorless.inputs import JointTorqueInput
+from forcesense.sensorless.monitor import ContactMonitor
 from forcesense.sensorless.observer import MomentumObserver
 from forcesense.sensorless.residual import InverseDynamicsResidual
-from forcesense.sensorless.samples import samples_of
+from forcesense.sensorless.samples import ExternalTorqueEstimate, samples_of
 from forcesense.sim import JointReference, SensorSuite, simulate
 
 TARGET_UPDATE_US = 15.0
@@ -160,10 +169,55 @@ class IDynTreePeer:
         return self.r
 
 
+class PlainChain:
+    """Observer + flange force by ``numpy.linalg.lstsq`` + |r| > θ, written plainly."""
+
+    def __init__(self, observer: Any, jacobian: Callable[[np.ndarray], np.ndarray],
+                 threshold: np.ndarray) -> None:  # fmt: skip
+        self.observer, self.jacobian, self.threshold = observer, jacobian, threshold
+
+    def reset(self) -> None:
+        """Forget the state."""
+        self.observer.reset()
+
+    def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> tuple:
+        """One sample → (r, force, alarm)."""
+        r = self.observer.update(t, q, v, tau)
+        f = np.linalg.lstsq(self.jacobian(q).T, r, rcond=None)[0]
+        return r, f, bool(np.any(np.abs(r) > self.threshold))
+
+
+def pin_jacobian(robot: Any, frame: str) -> Callable[[np.ndarray], np.ndarray]:
+    """The map q → 3×nv translational Jacobian of ``frame`` (world axes), by Pinocchio."""
+    model, data, fid = robot.model, robot.model.createData(), robot.frame_id(frame)
+    return lambda q: pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+
+
+def idyntree_jacobian(peer: IDynTreePeer, frame: str) -> Callable[[np.ndarray], np.ndarray]:
+    """The same Jacobian by iDynTree, at the state the peer observer last set."""
+    import idyntree.swig as idt
+
+    kd, n = peer.kd, peer.nv
+    J = idt.MatrixDynSize(6, 6 + n)
+    idx = kd.getFrameIndex(frame)
+
+    def jac(q: np.ndarray) -> np.ndarray:
+        kd.getFrameFreeFloatingJacobian(idx, J)
+        return J.toNumPy()[:3, 6:]
+
+    return jac
+
+
 def replay(est: Any, rec: Any) -> np.ndarray:
     est.reset()
     rows = zip(rec.t.tolist(), rec.q, rec.dq, rec.tau, strict=True)
     return np.array([est.update(t, q, v, tau) for t, q, v, tau in rows])
+
+
+def replay_chain(chain: PlainChain, rec: Any) -> list:
+    chain.reset()
+    rows = zip(rec.t.tolist(), rec.q, rec.dq, rec.tau, strict=True)
+    return [chain.update(t, q, v, tau) for t, q, v, tau in rows]
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -193,14 +247,34 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     except ImportError:
         peer, peer_version = None, None
 
+    half = rec.slice(0, n // 2)
+    cal_est = MomentumObserver(robot, inputs, gain=GAIN).run(half)
+    cal = [ExternalTorqueEstimate(float(t), x) for t, x in zip(cal_est.t, cal_est.tau_ext,
+                                                                strict=True)]  # fmt: skip
+    thresholds = calibrate_thresholds(cal, list(samples_of(half)), robot)
+    flange = "panda_link8"
+    monitor = ContactMonitor(
+        MomentumObserver(robot, inputs, gain=GAIN),
+        contact=ContactWrenchEstimator(robot, flange, np.zeros(3), "force", torque_noise=0.05),
+        detector=CollisionDetector(robot, thresholds),
+    )
+    theta = np.asarray(thresholds.base) * 2.0
+    chains: dict[str, Any] = {
+        "chain_baseline": PlainChain(
+            Straightforward(robot, GAIN), pin_jacobian(robot, flange), theta
+        )
+    }
     us: dict[str, float | None] = {}
     rate: dict[str, float | None] = {}
-    for est in (obs, res, cur):  # warm-up: caches, branch predictors, allocator
+    for est in (obs, res, cur, monitor):  # warm-up: caches, branch predictors, allocator
         est.run(rec)
     for name, est in (("observer", obs), ("residual", res)):
         est.reset()
         us[name] = per_call_us(lambda k, e=est: e.update(samples[k]), n)
         rate[name] = best_rate(lambda e=est: e.run(rec), n)
+    monitor.reset()
+    us["monitor"] = per_call_us(lambda k: monitor.update(samples[k]), n)
+    rate["monitor"] = best_rate(lambda: monitor.run(rec), n)
     obs.reset()
     us["observer_step"] = per_call_us(lambda k: obs.step(*rows[k][:4]), n)
     cur.reset()
@@ -229,6 +303,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         r_impl = replay(impl, rec)
         agree[name] = float(np.abs(r_impl[settle:] - r_ours[settle:]).max())
         err[name] = rms(r_impl)
+    if peer is not None:
+        chains["chain_peer_idyntree"] = PlainChain(peer, idyntree_jacobian(peer, flange), theta)
+    for name, chain in chains.items():
+        replay_chain(chain, rec)  # warm-up
+        chain.reset()
+        us[name] = per_call_us(lambda k, c=chain: c.update(*rows[k][:4]), n)
+        rate[name] = best_rate(lambda c=chain: replay_chain(c, rec), n)
+    if peer is None:
+        us["chain_peer_idyntree"] = rate["chain_peer_idyntree"] = None
     out = {
         "benchmark": "estimator_speed",
         "quick": args.quick,
@@ -244,8 +327,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "peer_version": peer_version,
         "target_update_us": TARGET_UPDATE_US,
         "target_replay_samples_per_s": TARGET_REPLAY,
+        "thresholds_use_model_terms": thresholds.needs_model,
         "speedup_vs_baseline": (us["baseline"] or 0.0) / (us["observer"] or 1.0),
-        "pass_update": bool((us["observer"] or 1e9) <= TARGET_UPDATE_US),
+        "speedup_chain_vs_baseline": (us["chain_baseline"] or 0.0) / (us["monitor"] or 1.0),
+        "pass_update": bool((us["monitor"] or 1e9) <= TARGET_UPDATE_US),
         "pass_replay": bool((rate["observer"] or 0.0) >= TARGET_REPLAY),
     }
     if args.json:
@@ -266,13 +351,20 @@ def _print_table(out: dict[str, Any]) -> None:
         "residual": "InverseDynamicsResidual.update",
         "baseline": "baseline: straightforward (crba, C, g)",
         "peer_idyntree": "peer: iDynTree (M, bias, g)",
+        "monitor": "whole chain: ContactMonitor.update",
+        "chain_baseline": "  baseline: plain observer + lstsq + |r|>θ",
+        "chain_peer_idyntree": "  peer: iDynTree observer + Jacobian + lstsq",
     }
     for key, label in labels.items():
         u, r = us.get(key), rate.get(key)
         u_s = "n/a" if u is None else f"{u:.2f}"
         r_s = "" if r is None else f"{r:,.0f}"
         print(f"  {label:<44}{u_s:>11}{r_s:>12}")
-    print(f"\n  targets: update <= {out['target_update_us']:g} us "
+    print(
+        f"  (chain: observer + flange force + detection; model terms in the thresholds: "
+        f"{out['thresholds_use_model_terms']})"
+    )
+    print(f"\n  targets: whole-chain update <= {out['target_update_us']:g} us "
           f"({'PASS' if out['pass_update'] else 'FAIL'}), replay >= "
           f"{out['target_replay_samples_per_s']:,.0f}/s "
           f"({'PASS' if out['pass_replay'] else 'FAIL'})")  # fmt: skip

@@ -318,7 +318,7 @@ def test_benchmark_quick():
     out = run_quick("bench_estimator_speed.py")
     assert out["benchmark"] == "estimator_speed" and out["quick"] is True
     us, rate = out["update_us_median"], out["replay_samples_per_s"]
-    for key in ("observer", "observer_step", "residual", "baseline"):
+    for key in ("observer", "observer_step", "residual", "baseline", "monitor", "chain_baseline"):
         assert 0 < us[key] < 1000
     assert rate["observer"] > 1000 and rate["baseline"] > 100
     assert out["rms_error_vs_truth_Nm"]["observer"] < 1.0

@@ -400,8 +400,21 @@ class ContactWrenchEstimator:
         if bad or not math.isfinite(qa.dot(qa) + ta.dot(ta)):
             as_float_array(q, "q", shape=self._shape)
             as_float_array(tau_ext, "tau_ext", shape=self._shape)
-        J = pin.computeFrameJacobian(self._model, self._data, qa, self._fid, _LWA)[self._rows]
-        return _solve(J, ta, noise, big, t, valid, self._setup)
+        return self._solve_checked(qa, ta, noise, big, t, valid)
+
+    def _solve_checked(
+        self, q: FloatArray, tau_ext: FloatArray, noise: FloatArray | None, big: float,
+        t: float | None, valid: bool,
+    ) -> ContactWrenchEstimate:  # fmt: skip
+        """:meth:`update` on checked arrays (τ_ext read-only, kept by the estimate)."""
+        J = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)[self._rows]
+        return _solve(J, tau_ext, noise, big, t, valid, self._setup)
+
+    def _noise_of(self, std: FloatArray | None) -> tuple[FloatArray | None, float]:
+        """(noise, its max) for an estimate's ``std`` (None: the configured noise)."""
+        if std is None:
+            return self._noise, self._big
+        return std, float(np.max(std)) if self._max_std is not None else math.nan
 
 
 def _blind_mask(est: ContactWrenchEstimate, R: FloatArray) -> BoolArray:

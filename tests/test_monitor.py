@@ -1,0 +1,101 @@
+"""ContactMonitor: the observer, the contact wrench and the detector joined give the numbers of
+the three parts run one after the other, and the detected push's wrench matches the twin."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from forcesense.errors import InputError, NonFiniteError, ShapeError
+from forcesense.robot import load_robot
+from forcesense.sensorless.collision import CollisionDetector, CollisionThresholds
+from forcesense.sensorless.contact import ContactWrenchEstimator
+from forcesense.sensorless.inputs import JointTorqueInput
+from forcesense.sensorless.monitor import ContactMonitor
+from forcesense.sensorless.observer import MomentumObserver
+from forcesense.sensorless.samples import samples_of
+from forcesense.sim import JointReference, SensorSuite, simulate
+from forcesense.sim.contacts import Push, ScriptedForce
+from forcesense.sim.scenarios import home
+
+POINT = np.array([0.0, 0.0, 0.06])  # on panda_link7's axis, below the flange [m]
+FORCE = np.array([8.0, -5.0, 3.0])  # world axes [N]
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_robot("panda")
+
+
+@pytest.fixture(scope="module")
+def recording(panda):
+    push = ScriptedForce("panda_link7", POINT, FORCE, Push(1.0, 1.0, 0.1), contact_id="push")
+    return simulate(panda, duration=2.5, reference=JointReference.hold(home(panda)),
+                    sensors=SensorSuite(torque_noise=0.05), contacts=[push],
+                    seed=3)  # fmt: skip
+
+
+def parts(robot, events):
+    obs = MomentumObserver(robot, JointTorqueInput(robot, torque_noise=0.05), gain=50.0)
+    cwe = ContactWrenchEstimator(robot, "panda_link7", POINT, "force", torque_noise=0.05)
+    thr = CollisionThresholds(robot.joint_names, base=1.0)
+    det = CollisionDetector(robot, thr, on_collision=events.append)
+    return obs, cwe, det
+
+
+def test_same_numbers_as_the_parts_and_the_true_force(panda, recording):
+    seen: list = []
+    mon = ContactMonitor(*parts(panda, seen)[:1], contact=parts(panda, seen)[1],
+                         detector=parts(panda, seen)[2])  # fmt: skip
+    obs, cwe, det = parts(panda, [])
+    log = mon.run(recording)
+    for k, s in enumerate(samples_of(recording)):
+        e = obs.update(s)
+        w = cwe.update(s.q, e)
+        c = det.update(e, s)
+        np.testing.assert_array_equal(log.estimates.tau_ext[k], e.tau_ext)
+        np.testing.assert_array_equal(log.wrench[k], w.vector)
+        assert log.detected[k] == c.detected and log.level[k] == c.level
+    assert len(seen) == 1 == len(log.events)  # the push, once
+    ev = log.events[0]
+    assert 1.0 <= ev.detected_at < 1.1 and ev.released_at is not None
+    # mid-push the estimated force equals the applied one within a few noise levels
+    mid = (recording.t > 1.4) & (recording.t < 1.8)
+    err = log.wrench[mid, :3] - FORCE
+    assert np.sqrt(np.mean(np.sum(err**2, axis=1))) < 0.5
+    assert np.all(log.wrench[:, 3:] == 0.0)  # a point force: no moment about the point
+
+
+def test_update_equals_run_and_bad_samples_change_nothing(panda, recording):
+    obs, cwe, det = parts(panda, [])
+    mon = ContactMonitor(obs, contact=cwe, detector=det)
+    log = mon.run(recording)
+    mon.reset()
+    smp = list(samples_of(recording))
+    states = []
+    for k, s in enumerate(smp[:1500]):
+        if k == 1200:  # a NaN sample, a short one, and ddq of the wrong size: refused
+            bad = s.q.copy()
+            bad[3] = np.nan
+            with pytest.raises(NonFiniteError):
+                mon.update(replace(s, q=bad))
+            with pytest.raises(ShapeError):
+                mon.update(replace(s, dq=s.dq[:6]))
+            with pytest.raises(ShapeError):
+                mon.update(replace(s, ddq=np.zeros(6)))
+        states.append(mon.update(s))
+    got = np.array([x.estimate.tau_ext for x in states])
+    np.testing.assert_array_equal(got, log.estimates.tau_ext[:1500])
+    np.testing.assert_array_equal(np.array([x.wrench.vector for x in states]), log.wrench[:1500])
+
+
+def test_parts_of_other_robots_are_refused(panda):
+    ur5 = load_robot("ur5", load_meshes=False)
+    obs = MomentumObserver(panda)
+    with pytest.raises(InputError, match="same robot"):
+        ContactMonitor(obs, detector=CollisionDetector(ur5, CollisionThresholds(
+            ur5.joint_names, base=1.0)))  # fmt: skip
+    mon = ContactMonitor(obs)  # the estimator alone works too
+    rec = simulate(panda, duration=0.1, reference=JointReference.hold(home(panda)), seed=0)
+    log = mon.run(rec)
+    assert log.wrench is None and log.detected is None and log.events == ()
