@@ -6,7 +6,8 @@ held-out movements No5 and No9; the figure is the per-joint RMSE [N·m] of the p
 k·i − τ_f(q̇) against the model torque RNEA(q, q̇, q̈) of the bundled UR5 URDF. Baselines in the
 same run: predicting zero (the RMS of the model torque), gains identified without friction, and
 the controller's own target torque ``log_m_target`` against the same model torque. Joints whose
-gain the data cannot determine are refused by the identification and reported as such.
+gain the data cannot determine are refused by the identification, left out
+(``identify_drive(..., refused="leave_out")``) and reported with the reason.
 
 Panda (Gaz/Cognetti, about 1 kHz, measured link-side joint torques): the model residual
 τ_measured − RNEA(q, q̇, q̈) (q̈ by filtered differentiation) on the second half of the exciting
@@ -32,45 +33,17 @@ from typing import Any
 
 import numpy as np
 
-from forcesense.errors import ObservabilityError
 from forcesense.io.realdata import load_panda_cognetti, load_ur5_kkufieta
 from forcesense.recording import Recording
 from forcesense.robot.excitation import inverse_dynamics_series
 from forcesense.robot.filtering import filter_recording, lowpass
-from forcesense.robot.identify import DriveIdentification, compare_torques, identify_drive
+from forcesense.robot.identify import compare_torques, identify_drive
 from forcesense.robot.model import RobotModel, load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 UR5_TRAIN = ("Movement_No1", "Movement_No4_Acc")
 UR5_TEST = ("Movement_No5_Acc_slow_no_disturbance", "Movement_No9_Singularity_Free_NoDist")
 SUBSET_UR5 = "Movement_No9_Singularity_Free_NoDist"
-
-
-def _identify_what_is_identifiable(
-    train: list[Recording], robot: RobotModel, **kw: Any
-) -> tuple[DriveIdentification, dict[str, str]]:
-    """Identify all joints; leave out (and report) those the identification refuses."""
-    joints = list(robot.joint_names)
-    refused: dict[str, str] = {}
-    for _ in range(robot.nv):
-        try:
-            ident = identify_drive(
-                train, robot, joints=joints, nominal_gains=np.ones(robot.nv), **kw
-            )
-            return ident, refused
-        except ObservabilityError as exc:
-            why = (
-                "too little excitation"
-                if str(exc).startswith("too little")
-                else f"gain undetermined (relative uncertainty > {kw['max_gain_rel_std']:g}: "
-                "model torque too small next to friction and noise)"
-            )
-            for j in exc.unobservable:
-                refused[j] = why
-            joints = [j for j in joints if j not in exc.unobservable]
-            if not joints or not exc.unobservable:
-                raise
-    raise RuntimeError("identification did not settle")
 
 
 def _cmd_vs_model(rec: Recording, robot: RobotModel, cutoff: float) -> list[float]:
@@ -94,7 +67,14 @@ def bench_ur5(data: Path, quick: bool) -> dict[str, Any]:
         train = [load_ur5_kkufieta(base / m) for m in UR5_TRAIN]
         tests = {m: load_ur5_kkufieta(base / m) for m in UR5_TEST}
         kw = {}
-    ident, refused = _identify_what_is_identifiable(train, robot, max_gain_rel_std=0.1, **kw)
+    ident = identify_drive(
+        train,
+        robot,
+        nominal_gains=np.ones(robot.nv),
+        max_gain_rel_std=0.1,
+        refused="leave_out",
+        **kw,
+    )
     used = [j.identified for j in ident.joints]
     joints_used = [n for n, u in zip(robot.joint_names, used, strict=True) if u]
     no_fric = identify_drive(
@@ -109,7 +89,7 @@ def bench_ur5(data: Path, quick: bool) -> dict[str, Any]:
     out: dict[str, Any] = {
         "train": list(UR5_TRAIN) if not quick else ["subset first half"],
         "identified": used,
-        "refused": refused,
+        "refused": ident.refused,
         "gains": ident.drive.gains.tolist(),
         "gains_std": ident.gains_std.tolist(),
         "coulomb": ident.drive.coulomb.tolist(),

@@ -23,7 +23,8 @@ than drop them (forces from the three big joints alone are exactly determined an
 joint's stiction error undamped: reported as an ablation), the joints whose gain the
 identification refuses take the controller's own current-to-torque ratio, ``log_m_target /
 log_i_target`` at standstill in the training movements (a datasheet-like prior that comes with
-the robot's logs), and their friction is identified at that gain.
+the robot's logs), and their friction is identified at that gain
+(``identify_drive(..., nominal_gains=prior, refused="fix_gain")``).
 
 Ground truth: the F/T sensor. Its clock is put on the controller's by the two start-time files
 and checked/refined by cross-correlating the force magnitudes (the refinement is used when it
@@ -145,41 +146,19 @@ def identify(
     ``prior_note`` adds a remark to a joint's prior (e.g. where it came from).
     """
     notes = prior_note or {}
-    names = list(robot.joint_names)
-    fixed = np.full(robot.nv, np.nan)
-    joints = list(names)
-    source = dict.fromkeys(names, "identified")
     kw: dict[str, Any] = {"min_reversals": 1} if quick else {}
-    for _ in range(2 * robot.nv):
-        try:
-            ident = identify_drive(
-                train,
-                robot,
-                joints=joints,
-                fixed_gains=fixed,
-                max_gain_rel_std=MAX_GAIN_REL_STD,
-                **kw,
-            )
-            return ident, source
-        except ObservabilityError as exc:
-            if not exc.unobservable:
-                raise
-            excitation = str(exc).startswith(("too little", "joint"))
-            for name in exc.unobservable:
-                j = names.index(name)
-                if not np.isfinite(prior[j]):
-                    raise SystemExit(f"{name}: gain refused and no controller prior") from None
-                fixed[j] = prior[j]
-                what = "controller prior" + (f" ({notes[name]})" if name in notes else "")
-                if excitation:
-                    joints.remove(name)
-                    source[name] = f"{what}: too little motion, no friction model"
-                else:
-                    source[name] = (
-                        f"{what}: free-space gain undetermined (relative uncertainty > "
-                        f"{MAX_GAIN_REL_STD:g}); friction identified at this gain"
-                    )
-    raise RuntimeError("identification did not settle")
+    if np.all(np.isfinite(prior)):  # without a prior for every joint, a refusal raises
+        kw.update(nominal_gains=prior, refused="fix_gain")
+    ident = identify_drive(train, robot, max_gain_rel_std=MAX_GAIN_REL_STD, **kw)
+    source: dict[str, str] = {}
+    for fit in ident.joints:
+        if fit.name not in ident.refused:
+            source[fit.name] = "identified"
+            continue
+        what = "controller prior" + (f" ({notes[fit.name]})" if fit.name in notes else "")
+        then = "friction identified at this gain" if fit.identified else "no friction model"
+        source[fit.name] = f"{what}: {ident.refused[fit.name]}; {then}"
+    return ident, source
 
 
 # ------------------------------------------------------------------------------ estimate

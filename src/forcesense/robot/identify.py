@@ -19,13 +19,19 @@ inflated for serially correlated residuals, propagated to k = 1/a and θ). With
 (:mod:`.identify_inertial`, :mod:`.base_params`), one reference gain fixing the scale.
 
 Before fitting, :func:`~forcesense.robot.excitation.check_excitation` refuses joints that did
-not move enough, and after it, joints whose gain stays uncertain (model torque too small next
-to the residual) are refused by name: see :func:`identify_drive`.
+not move enough (and joints with fewer than 20 samples above ``min_speed``), and after it,
+joints whose gain stays uncertain (model torque too small next to the residual) are refused by
+name. By default a refusal raises :class:`~forcesense.errors.ObservabilityError`; with
+``refused="leave_out"`` or ``"fix_gain"`` the identification falls back on the caller's prior
+gains (``nominal_gains``) for the refused joints, identifies what the data can identify, and
+reports the refused joints and why in :attr:`DriveIdentification.refused
+<forcesense.robot.identify_result.DriveIdentification.refused>`: see :func:`identify_drive`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -51,6 +57,7 @@ from forcesense.robot.model import RobotModel
 
 __all__ = [
     "FRICTION_MODELS",
+    "REFUSAL_MODES",
     "BaseParameters",
     "DriveIdentification",
     "JointFit",
@@ -59,6 +66,9 @@ __all__ = [
     "friction_regressors",
     "identify_drive",
 ]
+
+REFUSAL_MODES = ("raise", "leave_out", "fix_gain")
+MIN_MOVING_SAMPLES = 20  # fewest samples above min_speed per identified joint
 
 
 def identify_drive(
@@ -79,6 +89,7 @@ def identify_drive(
     min_reversals: int = 2,
     max_gain_rel_std: float = 0.05,
     use_recorded_ddq: bool = True,
+    refused: str = "raise",
 ) -> DriveIdentification:
     """Identify gains and friction (and optionally base inertials) from free-space motion.
 
@@ -105,15 +116,38 @@ def identify_drive(
         min_reversals: fewest accepted direction reversals per joint.
         max_gain_rel_std: largest accepted relative standard uncertainty of a gain.
         use_recorded_ddq: use recorded q̈ when present instead of differentiating.
+        refused: what to do with the joints the data cannot identify (too little excitation,
+            too few samples above ``min_speed``, or a gain whose relative uncertainty exceeds
+            ``max_gain_rel_std``):
+
+            * ``"raise"`` (default): raise :class:`~forcesense.errors.ObservabilityError`
+              naming them;
+            * ``"leave_out"``: leave them out as if not in ``joints``: their gain is their
+              ``fixed_gains`` or ``nominal_gains`` value, with no friction model;
+            * ``"fix_gain"``: a joint whose gain is undetermined keeps its ``nominal_gains``
+              value, as if given in ``fixed_gains``, and its friction is identified at that
+              gain; joints that moved too little are left out as with ``"leave_out"``.
+
+            Either fallback needs a prior gain for every joint whose gain is free:
+            ``nominal_gains`` is then required (with ``inertial`` it also fixes the scale, see
+            ``scale_joint``). The result's ``refused`` maps each refused joint to the reason
+            (also stored in ``drive.metadata["refused"]``); the other joints are identified
+            exactly as if the refused ones had been left out or fixed by the caller.
 
     Raises:
-        InputError: unknown friction model or signal, missing signal, no gain for a joint left
-            out. RecordingError: recordings without the robot's joints.
-        ObservabilityError: too little excitation or undetermined gains (names the joints).
+        InputError: unknown friction model, signal or ``refused`` mode, missing signal, no
+            gain for a joint left out, ``refused`` other than ``"raise"`` without
+            ``nominal_gains``. RecordingError: recordings without the robot's joints.
+        ObservabilityError: too little excitation or undetermined gains (names the joints),
+            with ``refused="raise"``; with the other modes, only when every joint is refused.
     """
     if friction not in FRICTION_MODELS:
         raise InputError(
             f"friction must be one of {FRICTION_MODELS}, got {friction!r}", field="friction"
+        )
+    if refused not in REFUSAL_MODES:
+        raise InputError(
+            f"refused must be one of {REFUSAL_MODES}, got {refused!r}", field="refused"
         )
     recs = [recordings] if isinstance(recordings, Recording) else list(recordings)
     if not recs:
@@ -147,6 +181,13 @@ def identify_drive(
                     field="nominal_gains",
                 )
             fixed[left] = nominal[left]
+    if refused != "raise" and nominal is None and np.any(np.isnan(fixed)):
+        raise InputError(
+            f"refused={refused!r} falls back on a prior gain for the joints it refuses: give "
+            "nominal_gains (or fix every gain with fixed_gains)",
+            field="nominal_gains",
+        )
+    prior = fixed.copy() if nominal is None else nominal
     min_speed = 2 * v_eps if min_speed is None else float(min_speed)
     data = Stacked(recs, robot, signal, cutoff, use_recorded_ddq)
     q, dq, ddq, cur = data.q, data.dq, data.ddq, data.i
@@ -157,59 +198,104 @@ def identify_drive(
         min_reversals=min_reversals,
         v_eps=v_eps,
     )
-    excitation.raise_if_poor()
-    tau_model = inverse_dynamics_series(robot, q, dq, ddq)
-    fits: list[JointFit] = []
-    vstrib = np.full(nv, np.nan)
+    if refused == "raise":
+        excitation.raise_if_poor()
+    refusals = {
+        je.name: f"too little excitation (velocity span {je.velocity_span:.3g} rad/s, "
+        f"{je.reversals} reversals; need {excitation.min_velocity_span:g} rad/s and "
+        f"{excitation.min_reversals})"
+        for je in excitation.joints
+        if not je.ok
+    }
+    moving = np.abs(dq) >= min_speed
     for j in range(nv):
-        gain = None if np.isnan(fixed[j]) else float(fixed[j])
-        rows = np.abs(dq[:, j]) >= min_speed
-        fr = friction if use[j] else "none"
-        if use[j] and rows.sum() < 20:
+        n_moving = int(moving[:, j].sum())
+        if not use[j] or names[j] in refusals or n_moving >= MIN_MOVING_SAMPLES:
+            continue
+        if refused == "raise":
             raise ObservabilityError(
                 f"joint {names[j]} moved faster than min_speed = "
-                f"{min_speed:g} rad/s in only {rows.sum()} samples",
+                f"{min_speed:g} rad/s in only {n_moving} samples",
                 unobservable=[names[j]],
             )
-        rows = rows if use[j] else np.ones(len(dq), bool)
+        refusals[names[j]] = (
+            f"too little motion (only {n_moving} samples faster than min_speed = "
+            f"{min_speed:g} rad/s; need {MIN_MOVING_SAMPLES})"
+        )
+    for j in (names.index(name) for name in refusals):  # left out, at their fixed or prior gain
+        use[j] = False
+        fixed[j] = prior[j] if np.isnan(fixed[j]) else fixed[j]
+    tau_model = inverse_dynamics_series(robot, q, dq, ddq)
+    vstrib = np.full(nv, np.nan)
+
+    def fit(j: int) -> JointFit:
+        gain = None if np.isnan(fixed[j]) else float(fixed[j])
+        fr = friction if use[j] else "none"
+        rows = moving[:, j] if use[j] else np.ones(len(dq), bool)
         res, vs = fit_joint(data, j, rows, tau_model[rows, j], gain, fr, v_eps)
-        if vs is not None:
-            vstrib[j] = vs
-        fits.append(
-            JointFit.from_lsq(
-                names[j],
-                bool(use[j]),
-                gain,
-                fr,
-                res,
-                cur[rows, j],
-                dq[rows, j],
-                tau_model[rows, j],
-                vs,
+        vstrib[j] = np.nan if vs is None else vs
+        return JointFit.from_lsq(
+            names[j],
+            bool(use[j]),
+            gain,
+            fr,
+            res,
+            cur[rows, j],
+            dq[rows, j],
+            tau_model[rows, j],
+            vs,
+            v_eps,
+        )
+
+    first = [fit(j) for j in range(nv)]
+    while True:  # each pass fixes at least one more gain, so at most nv passes
+        fits, base = first, None
+        if inertial:
+            fits, base = _inertial(
+                robot,
+                first,
+                data,
+                use,
+                fixed,
+                nominal,
+                friction,
                 v_eps,
+                vstrib,
+                min_speed,
+                scale_joint,
             )
+        bad = _undetermined_gains(fits, max_gain_rel_std)
+        if not bad:
+            break
+        if refused == "raise":
+            raise _undetermined_gains_error(bad, max_gain_rel_std)
+        for f in bad:
+            j = names.index(f.name)
+            refusals[f.name] = (
+                f"gain undetermined (relative uncertainty {f.std[0] / abs(f.estimates[0]):.2g} "
+                f"> {max_gain_rel_std:g}; model torque RMS {f.model_torque_rms:.3g} N·m, fit "
+                f"residual RMS {f.residual_rms:.3g} N·m)"
+            )
+            fixed[j] = prior[j]
+            use[j] = use[j] and refused == "fix_gain"
+            first[j] = fit(j)
+    if refusals and not any(f.identified for f in fits):
+        raise ObservabilityError(
+            "every joint was refused, nothing left to identify: "
+            + "; ".join(f"{k}: {v}" for k, v in refusals.items()),
+            unobservable=list(refusals),
         )
-    if not inertial:
-        _check_gains(fits, max_gain_rel_std)
-    base = None
-    if inertial:
-        fits, base = _inertial(
-            robot, fits, data, use, fixed, nominal, friction, v_eps, vstrib, min_speed, scale_joint
-        )
-        _check_gains(fits, max_gain_rel_std)
-    drive = DriveIdentification.drive_from_fits(
-        fits,
-        v_eps,
-        friction,
-        {
-            "robot": robot.name,
-            "signal": signal,
-            "cutoff": cutoff,
-            "friction": friction,
-            "inertial": inertial,
-            "recordings": len(recs),
-        },
-    )
+    metadata: dict[str, Any] = {
+        "robot": robot.name,
+        "signal": signal,
+        "cutoff": cutoff,
+        "friction": friction,
+        "inertial": inertial,
+        "recordings": len(recs),
+    }
+    if refusals:
+        metadata["refused"] = dict(refusals)
+    drive = DriveIdentification.drive_from_fits(fits, v_eps, friction, metadata)
     return DriveIdentification(
         drive,
         tuple(fits),
@@ -222,32 +308,37 @@ def identify_drive(
         len(q),
         len(recs),
         min_speed,
+        refusals,
     )
 
 
-def _check_gains(fits: list[JointFit], max_gain_rel_std: float) -> None:
-    bad = [
+def _undetermined_gains(fits: list[JointFit], max_gain_rel_std: float) -> list[JointFit]:
+    """The identified joints whose free gain is more uncertain than ``max_gain_rel_std``."""
+    return [
         f
         for f in fits
         if f.identified
         and f.gain_free
         and not (abs(f.std[0]) <= max_gain_rel_std * abs(f.estimates[0]))
     ]
-    if bad:
-        detail = "; ".join(
-            f"{f.name}: k = {f.estimates[0]:.4g} ± {f.std[0]:.2g} N·m/A, model "
-            f"torque RMS {f.model_torque_rms:.3g} N·m, residual RMS "
-            f"{f.residual_rms:.3g} N·m"
-            for f in bad
-        )
-        raise ObservabilityError(
-            f"the gains of {', '.join(f.name for f in bad)} are undetermined (relative "
-            f"uncertainty above {max_gain_rel_std:g}: {detail}): the model torque of these "
-            "joints varies too little next to friction and noise; move them faster or against "
-            "gravity (a payload helps), fix their gains (fixed_gains=...) or leave them out "
-            "(joints=..., with nominal_gains)",
-            unobservable=[f.name for f in bad],
-        )
+
+
+def _undetermined_gains_error(bad: list[JointFit], max_gain_rel_std: float) -> ObservabilityError:
+    detail = "; ".join(
+        f"{f.name}: k = {f.estimates[0]:.4g} ± {f.std[0]:.2g} N·m/A, model "
+        f"torque RMS {f.model_torque_rms:.3g} N·m, residual RMS "
+        f"{f.residual_rms:.3g} N·m"
+        for f in bad
+    )
+    return ObservabilityError(
+        f"the gains of {', '.join(f.name for f in bad)} are undetermined (relative "
+        f"uncertainty above {max_gain_rel_std:g}: {detail}): the model torque of these "
+        "joints varies too little next to friction and noise; move them faster or against "
+        "gravity (a payload helps), fix their gains (fixed_gains=...), leave them out "
+        "(joints=..., with nominal_gains), or let identify_drive do either with their "
+        "nominal_gains (refused='fix_gain' or 'leave_out')",
+        unobservable=[f.name for f in bad],
+    )
 
 
 def _inertial(

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +55,10 @@ class DriveIdentification:
         friction: the friction model. base_parameters: β̂ when identified, else None.
         n_samples: samples used (all recordings). n_recordings: recordings used.
         min_speed: the standstill threshold of the fit [rad/s].
+        refused: the joints the identification refused, each with the reason (empty unless
+            ``identify_drive(..., refused="leave_out" | "fix_gain")``). A refused joint's
+            :class:`JointFit` says what it got: ``identified`` False (left out: prior gain, no
+            friction) or ``gain_free`` False (prior gain, friction identified at it).
     """
 
     drive: DriveModel
@@ -68,6 +72,7 @@ class DriveIdentification:
     n_samples: int
     n_recordings: int
     min_speed: float = 0.0
+    refused: dict[str, str] = field(default_factory=dict)
 
     @staticmethod
     def drive_from_fits(
@@ -156,6 +161,7 @@ class DriveIdentification:
             "n_samples": self.n_samples,
             "n_recordings": self.n_recordings,
             "min_speed": self.min_speed,
+            "refused": dict(self.refused),
             "drive": self.drive.to_dict(),
             "joints": [f.to_dict() for f in self.joints],
             "excitation": {
@@ -197,6 +203,7 @@ class DriveIdentification:
                 int(d["n_samples"]),
                 int(d["n_recordings"]),
                 float(d.get("min_speed", 0.0)),
+                {str(k): str(v) for k, v in dict(d.get("refused") or {}).items()},
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise DriveFileError(f"malformed identification: {exc!r}", path=path) from None
