@@ -138,16 +138,22 @@ class CollisionThresholds:
 
 
 class _Features:
-    """Per-sample features φ, (5, nv) by row in ``FEATURES`` order, with their envelope."""
+    """Per-sample features φ by row in ``FEATURES`` order, with their envelope.
+
+    (5, nv) with a model, else the first three rows (the model rows would be zero). The array
+    returned is the envelope's buffer: valid until the next call (copy it to keep it).
+    """
 
     def __init__(self, robot: RobotModel | None, release_time: float) -> None:
         self.robot, self.release = robot, release_time
+        self.rows = 3
         if robot is not None:
             m = robot.model
             pi = np.concatenate([m.inertias[i].toDynamicParameters() for i in range(1, m.njoints)])
             self.abs_pi, self.mass_on_com = np.abs(pi), np.zeros_like(pi)
             for b in range(m.njoints - 1):  # m_b on the first moments m·c of body b
                 self.mass_on_com[10 * b + 1 : 10 * b + 4] = pi[10 * b]
+            self.rows = 5
         self.reset()
 
     def reset(self) -> None:
@@ -174,20 +180,27 @@ class _Features:
                 self.ddq = a * self.ddq + ((1 - a) / dt) * (dq - self.dq_prev)
             ddq = self.ddq
         self.dq_prev = dq
-        phi = np.empty((5, len(q)))  # (feature, joint): rows are contiguous
-        phi[0] = 1.0
-        np.abs(dq, out=phi[1])
-        np.abs(ddq, out=phi[2])
+        env = self.env
+        if env is None:  # the first sample: the envelope starts at the features
+            env = self.env = np.ones((self.rows, len(q)))
+            self._now = np.ones((self.rows, len(q)))
+            now, decay = env, 0.0
+        else:
+            now, decay = self._now, self._decay
+        np.abs(dq, out=now[1])
+        np.abs(ddq, out=now[2])
         if self.robot is not None:
             y = np.abs(pin.computeJointTorqueRegressor(self.robot.model, self.robot.data, q, dq, ddq))  # noqa: E501  # fmt: skip
-            np.dot(y, self.abs_pi, out=phi[3])
-            np.dot(y, self.mass_on_com, out=phi[4])
-        else:
-            phi[3:] = 0.0
-        if self.env is not None and self.release > 0:
-            np.maximum(phi, self.env * self._decay, out=phi)
-        self.t, self.env = t, phi
-        return phi
+            np.dot(y, self.abs_pi, out=now[3])
+            np.dot(y, self.mass_on_com, out=now[4])
+        if now is not env:  # row 0 is 1 in both
+            if decay > 0.0:
+                env[1:] *= decay
+                np.maximum(env, now, out=env)
+            else:
+                env[:] = now
+        self.t = t
+        return env
 
 
 def _joint_state(s: JointSample, nv: int) -> tuple[FloatArray, FloatArray, FloatArray | None]:
@@ -325,7 +338,7 @@ def calibrate_thresholds(
     if positive(margin, "margin") < 1:
         raise InputError(f"margin must be ≥ 1, got {margin}", field="margin")
     feats = _Features(robot, positive(release_time, "release_time", unit="s"))
-    phi = np.stack([feats(float(s.t), *_joint_state(s, nv)).T for s in samples])[mask]
+    phi = np.stack([feats(float(s.t), *_joint_state(s, nv)).T.copy() for s in samples])[mask]
     tau = tau[mask]
     smooth = _moving_average(tau, 41)
     sigma = 1.4826 * np.median(np.abs(tau - smooth), axis=0) / np.sqrt(1 - 1 / 41)
@@ -527,7 +540,7 @@ class CollisionDetector:
         self._parents = [int(p) - 1 for p in robot.model.parents[1:]]
         model = robot if thresholds.needs_model else None
         self._features = _Features(model, thresholds.release_time)
-        self._c_rows = np.ascontiguousarray(thresholds.matrix.T)  # (5, nv)
+        self._c_rows = np.ascontiguousarray(thresholds.matrix.T[: self._features.rows])
         self._zeros = np.zeros(robot.nv)
         self._zeros.setflags(write=False)
         self.reset()
@@ -607,7 +620,7 @@ class CollisionDetector:
         dev = None  # |τ̂ − b|/dev_thr, once computed
         armed = self._still >= self.baseline_time
         if self.still_velocity is not None and self._active is None:
-            if float(phi[1].max()) < self.still_velocity:  # still
+            if max(phi[1].tolist()) < self.still_velocity:  # still
                 if self._still == 0.0:  # the robot stops: average the residual afresh
                     self._n_base = 0
                 self._still, self._moved = self._still + max(dt, 1e-9), 0.0
@@ -624,7 +637,7 @@ class CollisionDetector:
                 ratio = np.maximum(ratio, dev)
         elif armed:
             dev_thr = self._dev_thr(thr)  # an event detected at rest ends at rest
-        level = float(ratio.max())
+        level = max(ratio.tolist())
         alarm = np.flatnonzero(ratio > 1.0) if level > 1.0 else _NO_JOINTS
         if ok:  # 5 ms average for isolation: noise peaks shrink, impacts do not
             a = math.exp(-dt / 0.005)
@@ -632,7 +645,7 @@ class CollisionDetector:
         if self._active is None and ok:
             if dev is None:
                 dev = np.abs(tau - self._base) / dev_thr
-            if float(dev.max()) < self.onset_fraction:
+            if max(dev.tolist()) < self.onset_fraction:
                 self._onset_t = None  # quiet: a rise starts after this sample
             elif self._onset_t is None:
                 self._onset_t = t
@@ -663,12 +676,15 @@ class CollisionDetector:
             except ObservabilityError:
                 self._ident = None
         ev = self._active or self._last
-        return CollisionState(
-            t, self._active is not None, None if ev is None else ev.onset,
-            None if ev is None else ev.detected_at, None if ev is None else ev.latency,
-            tuple(alarm.tolist()), level, thr, iso, self._events,
-            self._ident if self._active is not None else None,
+        state = object.__new__(CollisionState)  # a frozen dataclass, filled without __init__
+        state.__dict__.update(
+            t=t, detected=self._active is not None, onset=None if ev is None else ev.onset,
+            detected_at=None if ev is None else ev.detected_at,
+            latency=None if ev is None else ev.latency, joints=tuple(alarm.tolist()),
+            level=level, threshold=thr, isolation=iso, event=self._events,
+            identification=self._ident if self._active is not None else None,
         )  # fmt: skip
+        return state
 
     def _detect(self, t: float, q: FloatArray, tau: FloatArray, thr: FloatArray,
                 alarm: np.ndarray) -> None:  # fmt: skip
