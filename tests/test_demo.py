@@ -8,3 +8,18 @@ def test_flagship_demo_prints_the_table_and_writes_the_figure(tmp_path, capsys):
         assert word in out
     png = tmp_path / "sensorless_flagship.png"
     assert png.is_file() and png.stat().st_size > 10_000
+
+
+def test_events_are_matched_to_contacts_by_overlap():
+    from types import SimpleNamespace as Ev
+
+    from forcesense.demo.flagship import match_events
+
+    push = Ev(index=1, onset=1.1, released_at=2.8)
+    blip = Ev(index=2, onset=3.1, released_at=3.15)  # a false alarm before the guidance
+    guide = Ev(index=3, onset=3.5, released_at=None)  # still on at the end
+    events = [push, blip, guide]
+    assert match_events(events, 1.0, 2.8) == (push, False)
+    assert match_events(events, 3.3, 5.3) == (guide, False)  # onset 0.2 s late: a slow ramp
+    assert match_events(events, 5.8, 5.85) == (None, True)  # inside the guidance: merged
+    assert match_events([push], 5.8, 5.85) == (None, False)  # missed

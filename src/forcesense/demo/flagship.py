@@ -5,15 +5,17 @@ it: a sustained 20 N push on link 5, a hand guiding the end effector with a slow
 force, and a fast 30 N, 50 ms impact on link 4. The model has ±5 % mass and ±5 mm centre-of-mass
 errors against the simulated robot. forcesense estimates from the noisy joint torque sensors (and,
 separately, from motor currents through a drive model identified on a free-motion run) only:
-external joint torques by the momentum observer, contact forces at the contact points by the
-damped J_cᵀ solve, collision detection and intentional/accidental classification. The tour
-prints true versus estimated forces, detection delays and classes, and writes a PNG.
+external joint torques by the momentum observer (then a 20 Hz low-pass against the velocity
+noise), contact forces at the contact points by the damped J_cᵀ solve, collision detection and
+isolation, and intentional/accidental classification. The tour prints true versus estimated
+forces, detection delays, isolated links and classes, and writes a PNG.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +30,8 @@ from forcesense.sensorless.collision import (
     calibrate_thresholds,
 )
 from forcesense.sensorless.contact import ContactWrenchEstimator
+from forcesense.sensorless.estimator import ExternalTorqueSeries
+from forcesense.sensorless.filters import LowPass
 from forcesense.sensorless.inputs import JointTorqueInput, KnownPayload
 from forcesense.sensorless.intent import ContactClassifier
 from forcesense.sensorless.observer import MomentumObserver
@@ -37,6 +41,27 @@ from forcesense.sim.contacts import Impact, Push, ScriptedForce, tool_load
 from forcesense.sim.scenarios import ee_link, home, into_surface, surface_point
 
 TOOL_MASS, TOOL_COM = 1.0, np.array([0.0, 0.0, 0.08])
+# The drives' velocity noise (0.005 rad/s) enters the observer through p = M·q̇ with gain K·M:
+# ~0.6 N·m on joints 1–4 as it comes (12× the torque sensors' 0.05 N·m), so the calibrated
+# thresholds grow to 3–4.5 N·m and the impact on link 4 (≈ 4 N·m through the observer) stays
+# below them. A causal low-pass on τ̂ cuts that noise ~4× for ~8 ms of lag. It filters the
+# output rather than q̇ (``velocity_cutoff``): a filtered q̇ in p = M·q̇ against unfiltered
+# torques leaves M·(q̈ − low-passed q̈) in τ̂ when a contact jolts the arm, a residual on the
+# joints past the contact that the isolation then takes for contact.
+RESIDUAL_CUTOFF = 20.0  # [Hz]
+
+
+def estimate(robot: RobotModel, inputs: JointTorqueInput, rec: Recording) -> ExternalTorqueSeries:
+    """τ̂_ext of a recording: the momentum observer (K = 50 /s), then a causal low-pass.
+
+    First order at ``RESIDUAL_CUTOFF``, exact for each sample interval. The std is the
+    observer's (its torque-noise part is already below 8 Hz, so it stays a fair bound).
+    """
+    series = MomentumObserver(robot, inputs).run(rec)
+    lp, out = LowPass(RESIDUAL_CUTOFF, series.tau_ext.shape[1]), np.empty_like(series.tau_ext)
+    for k in range(len(series)):
+        out[k] = lp.step(series.tau_ext[k], float(series.t[k] - series.t[k - 1]) if k else 0.0)
+    return replace(series, tau_ext=out)
 
 
 def scenario(robot: RobotModel, rng: np.random.Generator) -> tuple[list[Any], dict[str, Any]]:
@@ -87,10 +112,9 @@ def run(seed: int = 7) -> dict[str, Any]:
                    sensors=suite, mismatch=mismatch, contacts=contacts, seed=seed + 2)  # fmt: skip
     payload = KnownPayload(ee_link(robot), TOOL_MASS, TOOL_COM)
     t0 = time.perf_counter()
-    est_tau = MomentumObserver(robot, JointTorqueInput(robot, payload=payload,
-                                                       torque_noise=0.05)).run(rec)  # fmt: skip
-    est_cur = MomentumObserver(robot, JointTorqueInput(robot, drive=drive, payload=payload,
-                                                       current_noise=0.01)).run(rec)  # fmt: skip
+    est_tau = estimate(robot, JointTorqueInput(robot, payload=payload, torque_noise=0.05), rec)
+    est_cur = estimate(robot, JointTorqueInput(robot, drive=drive, payload=payload,
+                                               current_noise=0.01), rec)  # fmt: skip
     seconds = time.perf_counter() - t0
     return {"robot": robot, "rec": rec, "free": free, "est_tau": est_tau, "est_cur": est_cur,
             "where": where, "drive": drive, "estimate_seconds": seconds}  # fmt: skip
@@ -112,7 +136,6 @@ def contact_truth(rec: Recording) -> dict[str, np.ndarray]:
 
 
 WINDOWS = {"push": (1.3, 2.5), "guidance": (3.9, 5.0), "impact": (5.8, 5.85)}
-ONSETS = {"push": 1.0, "guidance": 3.3, "impact": 5.8}
 
 
 def contact_forces(result: dict[str, Any], series: Any) -> dict[str, np.ndarray]:
@@ -139,23 +162,56 @@ def _estimates(series: Any) -> list[ExternalTorqueEstimate]:
 
 
 def detect(result: dict[str, Any]) -> dict[str, Any]:
-    """Calibrate thresholds on the free run, then detect, isolate and classify the flagship."""
+    """Calibrate thresholds on the free run, then detect, isolate and classify the flagship.
+
+    ``events`` are in their final form (isolated over the whole event, as ``on_release``
+    gives them; one still on at the end carries the last sample's isolation).
+    """
     robot, rec = result["robot"], result["rec"]
-    free_est = MomentumObserver(robot, JointTorqueInput(robot, torque_noise=0.05)).run(
-        result["free"]
-    )
+    free_est = estimate(robot, JointTorqueInput(robot, torque_noise=0.05), result["free"])
     thresholds = calibrate_thresholds(_estimates(free_est), list(samples_of(result["free"])),
                                       robot, kind="dynamic")  # fmt: skip
-    events: list[CollisionEvent] = []
-    detector = CollisionDetector(robot, thresholds, on_collision=events.append)
+    detected: list[CollisionEvent] = []
+    released: dict[int, CollisionEvent] = {}
+
+    def on_release(event: CollisionEvent) -> None:
+        released[event.index] = event
+
+    detector = CollisionDetector(robot, thresholds, on_collision=detected.append,
+                                 on_release=on_release)  # fmt: skip
     classifier = ContactClassifier()
     decisions: dict[int, Any] = {}
+    state = None
     for est, sample in zip(_estimates(result["est_tau"]), samples_of(rec), strict=True):
         state = detector.update(est, sample)
         c = classifier.update(est, state)
         if c.label != "undecided" and c.event not in decisions:
             decisions[c.event] = c
+    events = [released.get(e.index, e) for e in detected]
+    if events and events[-1].index not in released and state is not None and state.isolation:
+        events[-1] = replace(events[-1], isolation=state.isolation)
     return {"events": events, "decisions": decisions, "thresholds": thresholds}
+
+
+def match_events(
+    events: list[CollisionEvent], on: float, off: float, slack: float = 0.3
+) -> tuple[CollisionEvent | None, bool]:
+    """The detector's event for a contact on over [on, off) [s], and whether it merged.
+
+    Of the events that overlap the contact (to ``off`` + 0.1 s: the observer lags), the one
+    that overlaps it longest among those that started with it (onset ≥ on − ``slack``); when
+    only an event that started earlier overlaps, the contact was merged into it: (None, True).
+    """
+    end = off + 0.1
+
+    def until(e: CollisionEvent) -> float:
+        return np.inf if e.released_at is None else e.released_at
+
+    over = [e for e in events if e.onset < end and until(e) > on]
+    own = [e for e in over if e.onset >= on - slack]
+    if not own:
+        return None, bool(over)
+    return max(own, key=lambda e: min(until(e), end) - max(e.onset, on)), False
 
 
 def report(result: dict[str, Any], detection: dict[str, Any]) -> tuple[str, dict[str, Any]]:
@@ -168,42 +224,58 @@ def report(result: dict[str, Any], detection: dict[str, Any]) -> tuple[str, dict
     )
     rows: list[dict[str, Any]] = []
     summary: dict[str, Any] = {}
+    matched: set[int] = set()
     for key, (a, b) in WINDOWS.items():
         m = (rec.t >= a) & (rec.t < b)
         true_f = np.linalg.norm(truth[key][m], axis=1)
-        on = rec.t[np.flatnonzero(np.linalg.norm(truth[key], axis=1) > 0)[0]]
-        ev = min(detection["events"], key=lambda e: abs(e.onset - on), default=None)
-        if ev is not None and abs(ev.onset - on) > 0.3:
-            ev = None
+        active = np.flatnonzero(np.linalg.norm(truth[key], axis=1) > 0)
+        on, off = rec.t[active[0]], rec.t[active[-1]]
+        ev, merged = match_events(detection["events"], on, off)
+        if ev is not None:
+            matched.add(ev.index)
         cls = detection["decisions"].get(ev.index) if ev is not None else None
+        link = result["where"][key][0]
+        cands = () if ev is None else ev.isolation.candidates
         row = {
             "contact": key,
-            "link": result["where"][key][0],
+            "link": link,
             "true_N": float(true_f.max() if key == "impact" else true_f.mean()),
             "est_torque_N": _mag(est_t[key][m], key),
             "est_current_N": _mag(est_c[key][m], key),
             "rmse_torque_N": _rmse(est_t[key][m] - truth[key][m]),
             "rmse_current_N": _rmse(est_c[key][m] - truth[key][m]),
             "delay_ms": None if ev is None else 1e3 * (ev.detected_at - on),
+            "merged": merged,
             "isolated": None if ev is None else ev.isolation.link,
+            "candidates": cands,
+            "in_candidates": None if ev is None else link in cands,
             "class": None if cls is None else cls.label,
             "class_latency_ms": None if cls is None or cls.latency is None else 1e3 * cls.latency,
         }
         rows.append(row)
         summary[key] = row
     head = (f"{'contact':<9}{'link':<13}{'true':>7}{'est τ':>8}{'est i':>8}{'RMSE τ':>8}"
-            f"{'RMSE i':>8}{'detect':>9}{'isolated':>13}{'class':>13}")  # fmt: skip
-    lines = [head, " " * 22 + "[N]     [N]     [N]     [N]     [N]     [ms]"]
+            f"{'RMSE i':>8}{'detect':>9}{'isolated':>15}{'class':>19}")  # fmt: skip
+    units = (f"{'':<22}{'[N]':>7}{'[N]':>8}{'[N]':>8}{'[N]':>8}{'[N]':>8}{'[ms]':>9}{'':>15}"
+             f"{'(latency [ms])':>19}")  # fmt: skip
+    lines = [head, units]
     for r in rows:
-        d = "missed" if r["delay_ms"] is None else f"{r['delay_ms']:.0f}"
+        d = "merged" if r["merged"] else "missed"
+        if r["delay_ms"] is not None:
+            d = f"{r['delay_ms']:.0f}"
         cls = r["class"] or "-"
         if r["class_latency_ms"] is not None:
             cls += f" ({r['class_latency_ms']:.0f})"
+        iso = str(r["isolated"] or "-") + ("+" if r["in_candidates"] and r["isolated"] != r["link"]
+                                           else "")  # fmt: skip
         lines.append(f"{r['contact']:<9}{r['link']:<13}{r['true_N']:>7.1f}{r['est_torque_N']:>8.1f}"
                      f"{r['est_current_N']:>8.1f}{r['rmse_torque_N']:>8.2f}{r['rmse_current_N']:>8.2f}"
-                     f"{d:>9}{r['isolated']!s:>13}{cls:>17}")  # fmt: skip
-    false = [e for e in detection["events"]
-             if all(abs(e.onset - ONSETS[k]) > 0.3 for k in ONSETS)]  # fmt: skip
+                     f"{d:>9}{iso:>15}{cls:>19}")  # fmt: skip
+    false = [e for e in detection["events"] if e.index not in matched]
+    if any(r["isolated"] != r["link"] and r["in_candidates"] for r in rows):
+        lines.append("+: the true link is among the isolation candidates (a force whose "
+                     "line passes (nearly) through the next joint axes leaves them no "
+                     "torque)")  # fmt: skip
     lines.append(f"tool at the flange: {TOOL_MASS:.1f} kg declared as a known payload and "
                  f"subtracted; other detections (false alarms): {len(false)}")  # fmt: skip
     summary["false_alarms"] = len(false)

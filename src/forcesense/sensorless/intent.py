@@ -6,10 +6,14 @@ residual alone and soon. :class:`ContactClassifier` watches each contact that a
 
     s(t) = ‖(τ̂_ext(t) − b)/θ(t)‖₂   (5 ms average)
 
-(b: τ̂ averaged over 0.2 s before the detection, θ: the detector's thresholds; s is the
+(b: τ̂ averaged over 0.2 s before the onset, θ: the detector's thresholds; s is the
 contact's size in thresholds, joints weighed alike) and its time-frequency content from the
 onset: the energy fraction above ``highpass`` Hz, ``hf = E_hp/(E_hp + E_lp)`` (first-order
-split of s), the rise time (onset → peak of s) and the duration. The rule, in time order:
+split of s), the rise time (onset → peak of s) and the duration. The onset is the detector's
+estimate, which for a slow contact comes well before the detection: the samples in between
+(up to ``decision_time`` of them) are kept and replayed when the contact is detected, so s
+starts from 0 at the onset and a slow rise counts as the low-frequency content it is. The
+rule, in time order:
 
 1. **accidental** as soon as s, having peaked at ≥ ``min_peak``, stays below
    ``drop_fraction`` × peak for ``drop_time`` while the contact is younger than
@@ -27,6 +31,7 @@ final for its contact and is returned until the next contact starts ("undecided"
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -110,6 +115,8 @@ class ContactClassifier:
         """Forget the history (a new recording)."""
         self._t: float | None = None
         self._pre: np.ndarray | None = None
+        # the last decision_time of samples without contact: (t, τ̂, θ, b before the sample)
+        self._recent: deque[tuple[float, np.ndarray, np.ndarray, np.ndarray | None]] = deque()
         self._event, self._open = 0, False
         self._result = self._empty(0)
 
@@ -118,12 +125,45 @@ class ContactClassifier:
         return Classification("undecided", 0.0, None, None, None, 0.0, 0.0, 0.0, 0.0, event)
 
     def _start(self, state: CollisionState, t: float) -> None:
+        """A new contact: its features start at the detector's onset, not at the detection.
+
+        A slow contact is detected long after its onset (the rise to the threshold takes
+        hundreds of ms): the samples since the onset are replayed from the buffer, with b the
+        average before the onset. Starting s at 0 at the detection instead would put a step
+        of the contact's full size into the high-pass, high-frequency energy of its own, and
+        leave only what remains of ``decision_time`` to outweigh it.
+        """
         self._event, self._open, self._onset = state.event, True, float(state.onset or t)
-        self._base = np.zeros(len(state.threshold)) if self._pre is None else self._pre.copy()
+        since = [r for r in self._recent if r[0] >= self._onset]
+        pre = since[0][3] if since else self._pre
+        self._base = np.zeros(len(state.threshold)) if pre is None else pre.copy()
         self._s = self._hp = self._prev = self._peak = self._e_hp = self._e_lp = 0.0
         self._t_peak, self._below = self._onset, 0.0
         self._label, self._conf = "undecided", 0.0
         self._decided: float | None = None
+        last = None  # the time of the sample before, for each interval
+        for tk, tau, thr, _ in self._recent:
+            if tk >= self._onset:
+                self._feed(tk, tau, thr, 0.0 if last is None else tk - last)
+            last = tk
+        self._recent.clear()
+
+    def _feed(self, t: float, tau: np.ndarray, threshold: np.ndarray, dt: float) -> None:
+        """Advance s (5 ms average), its high-pass, the energies and the peak by one sample."""
+        a = np.exp(-dt / 0.005)
+        size = float(np.linalg.norm((tau - self._base) / threshold))
+        self._s = a * self._s + (1 - a) * size
+        ah = np.exp(-2 * np.pi * self.highpass * dt)
+        self._hp = ah * (self._hp + self._s - self._prev)
+        self._prev = self._s
+        self._e_hp += self._hp**2 * dt
+        self._e_lp += (self._s - self._hp) ** 2 * dt
+        if self._s > self._peak:
+            self._peak, self._t_peak, self._below = self._s, t, 0.0
+        elif self._s < self.drop_fraction * self._peak:
+            self._below += dt
+        else:
+            self._below = 0.0
 
     def update(self, estimate: ExternalTorqueEstimate, state: CollisionState) -> Classification:
         """Classify with one estimate and the detector's state for the same sample.
@@ -145,6 +185,10 @@ class ContactClassifier:
                              "increasing time", field="t")  # fmt: skip
         dt, self._t = (0.0 if self._t is None else t - self._t), t
         if not state.detected:
+            thr = np.array(state.threshold, dtype=float)
+            self._recent.append((t, tau.copy(), thr, None if self._pre is None else self._pre))
+            while self._recent[0][0] < t - self.decision_time:
+                self._recent.popleft()
             a = np.exp(-dt / 0.2)  # pre-contact average of τ̂
             self._pre = tau.copy() if self._pre is None else a * self._pre + (1 - a) * tau
             if self._open and self._label == "undecided":  # over before the decision
@@ -153,20 +197,7 @@ class ContactClassifier:
             return self._result
         if state.event != self._event:
             self._start(state, t)
-        a = np.exp(-dt / 0.005)
-        size = float(np.linalg.norm((tau - self._base) / state.threshold))
-        self._s = a * self._s + (1 - a) * size
-        ah = np.exp(-2 * np.pi * self.highpass * dt)
-        self._hp = ah * (self._hp + self._s - self._prev)
-        self._prev = self._s
-        self._e_hp += self._hp**2 * dt
-        self._e_lp += (self._s - self._hp) ** 2 * dt
-        if self._s > self._peak:
-            self._peak, self._t_peak, self._below = self._s, t, 0.0
-        elif self._s < self.drop_fraction * self._peak:
-            self._below += dt
-        else:
-            self._below = 0.0
+        self._feed(t, tau, state.threshold, dt)
         age = t - self._onset
         if self._label == "undecided":
             hf = self._hf()
