@@ -23,13 +23,13 @@ Methods, all with the bundled ``load_robot("panda")`` URDF unless identified:
   ``signal="tau"``: gains fixed at 1, Coulomb + viscous friction): the measured torques enter as
   the drive's input signal (``Recording.current``, the drive model's unit-gain case), so the
   observer uses τ − τ_f(q̇). First with the nominal inertials, then with the base inertial
-  parameters identified jointly (``inertial=True``). The library identifies β̂ but builds no
-  robot model from it; this script does: with β = π_B + K·π_D (:mod:`forcesense.robot.base_params`)
-  the standard parameters π_nom + (β̂ − β_nom) on the independent columns give exactly β̂ (the
-  script checks its RNEA against ``DriveIdentification.model_torque``). Such a π need not be
-  physically feasible (M(q) may have negative eigenvalues: reported); the observer never
-  inverts M, but do not simulate with it. The residual with the same identified model is
-  reported too.
+  parameters identified jointly (``inertial=True``) through
+  :func:`forcesense.robot.identified_model`: the URDF model with the standard parameters
+  closest to the nominal ones whose base parameters are β̂ (the script checks its RNEA against
+  ``DriveIdentification.model_torque``). Such a π need not be physically consistent
+  (:func:`~forcesense.robot.inertial_consistency`: bodies whose pseudo-inertia is not positive,
+  M(q) with negative eigenvalues: reported); the observer never inverts M, but do not simulate
+  with it. The residual with the same identified model is reported too.
 
 Baselines in the same run: the measured torque itself (the estimate τ_ext = 0 − τ of a robot
 with no model) and an offline reference independent of forcesense's estimators and filters:
@@ -61,8 +61,10 @@ about −1.6 N·m, joint 4 +2.7 N·m on the test part): friction alone removes t
 error (joint 7 from 0.27 to 0.04 N·m; its friction-only fit has negative Coulomb levels where
 it soaks up model error) but not that bias; with the base inertials the bias goes (below
 0.2 N·m) and every Coulomb level is positive (0.17–0.55 N·m). 30 of the 43 base parameters
-are poorly determined and the rebuilt inertials are infeasible (min eigenvalue of M(q) on the
-test part −0.02 kg·m²). About 15–35 µs per sample per estimator, with the machine's load.
+are poorly determined and the identified model is physically inconsistent (every body's
+pseudo-inertia has a negative eigenvalue; min eigenvalue of M(q) on the test part −0.02 kg·m²,
+at random configurations −0.08 kg·m²). About 15–35 µs per sample per estimator, with the
+machine's load.
 ``--quick`` runs on the 1.5 s subset in ``tests/data`` (identification on its first 0.75 s,
 which over-fits): its figures exercise the code, they mean nothing.
 
@@ -86,10 +88,9 @@ from scipy.signal import butter, filtfilt
 
 from forcesense.io.realdata import load_panda_cognetti
 from forcesense.recording import Recording
-from forcesense.robot.base_params import standard_parameters
 from forcesense.robot.excitation import inverse_dynamics_series
 from forcesense.robot.filtering import filter_recording
-from forcesense.robot.fit_stats import BaseParameters
+from forcesense.robot.identified_model import identified_model, inertial_consistency
 from forcesense.robot.identify import DriveIdentification, identify_drive
 from forcesense.robot.model import RobotModel, load_robot
 from forcesense.sensorless.estimator import ExternalTorqueEstimator
@@ -107,24 +108,6 @@ TRAIN_FRACTION = 0.5
 
 
 # ------------------------------------------------------------------------------ models
-def with_base_parameters(robot: RobotModel, base: BaseParameters) -> RobotModel:
-    """A copy of ``robot`` whose inertials reproduce the identified base parameters β̂.
-
-    β = π_B + K·π_D, so π_B + (β̂ − β_nom) with π_D unchanged has base parameters β̂: the same
-    torques Y_B·β̂ as the identification (the masses, dependent columns on the Panda, keep their
-    nominal values). Not necessarily physically feasible.
-    """
-    pi, _ = standard_parameters(robot)
-    pi = pi.copy()
-    pi[base.independent] += base.estimates - base.nominal
-    model = pin.Model(robot.model)
-    for j in range(1, model.njoints):
-        model.inertias[j] = pin.Inertia.FromDynamicParameters(pi[10 * (j - 1) : 10 * j])
-    return RobotModel(
-        model, robot.geometry, robot.urdf, robot.locked_joints, robot.end_effector, robot.name
-    )
-
-
 def inertial_check(ident: DriveIdentification, robot: RobotModel, rec: Recording) -> float:
     """Largest |RNEA of the rebuilt model − Y_B·β̂| [N·m] on ``rec`` (round-off if all is well)."""
     f = filter_recording(rec, signal=None, cutoff=ident.cutoff, edge_samples=0)
@@ -189,7 +172,8 @@ def run(data: Path, quick: bool) -> dict[str, Any]:
     t_ident = time.perf_counter() - t0
     if inert.base_parameters is None:
         raise RuntimeError("the inertial identification returned no base parameters")
-    robot_id = with_base_parameters(robot, inert.base_parameters)
+    robot_id = identified_model(robot, inert)
+    consistency = inertial_consistency(robot_id)
     check = inertial_check(inert, robot_id, test.slice(0, min(len(test), 500)))
 
     nominal = JointTorqueInput(robot)
@@ -258,6 +242,9 @@ def run(data: Path, quick: bool) -> dict[str, Any]:
             "model_check_max_abs_Nm": check,
             "min_mass_eigenvalue_test": min_mass_eigenvalue(robot_id, test.q[::50]),
             "min_mass_eigenvalue_nominal": min_mass_eigenvalue(robot, test.q[::50]),
+            "min_mass_eigenvalue_random": consistency.mass_matrix_min_eig,
+            "inconsistent_bodies": list(consistency.inconsistent_bodies),
+            "pseudo_inertia_min_eig": consistency.pseudo_inertia_min_eig.tolist(),
         },
         "measured_torque_rms": tau_rms.tolist(),
         "estimates": rows,
@@ -320,11 +307,17 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print(_row("  fit residual RMS [N·m]", it["fit_residual_rms"]))
     print(
         f"  {it['base_parameters']} base parameters ({it['poorly_determined']} poorly "
-        f"determined), condition number {it['condition_number']:.3g}; rebuilt model vs Y_B·β̂: "
+        f"determined), condition number {it['condition_number']:.3g}; identified_model vs Y_B·β̂: "
         f"{it['model_check_max_abs_Nm']:.1e} N·m; min eig M(q) on the test part "
         f"{it['min_mass_eigenvalue_test']:.3g} kg·m² "
-        f"(nominal {it['min_mass_eigenvalue_nominal']:.3g})"
+        f"(nominal {it['min_mass_eigenvalue_nominal']:.3g}), "
+        f"{it['min_mass_eigenvalue_random']:.3g} at random configurations"
     )
+    print(
+        "  physically inconsistent bodies (pseudo-inertia not positive): "
+        f"{', '.join(it['inconsistent_bodies']) or 'none'}"
+    )
+    print(_row("  pseudo-inertia min eig [kg·m²]", it["pseudo_inertia_min_eig"], "{:>8.4f}"))
     blocks = (
         ("RMS of τ_ext [N·m]", "rms", "{:>8.3f}", 1.0),
         ("max |τ_ext| [N·m]", "max_abs", "{:>8.2f}", 1.0),

@@ -26,6 +26,19 @@ log_i_target`` at standstill in the training movements (a datasheet-like prior t
 the robot's logs), and their friction is identified at that gain
 (``identify_drive(..., nominal_gains=prior, refused="fix_gain")``).
 
+The identified model: the same training movements identified again with ``inertial=True``
+(gains, friction and the 36 base inertial parameters together, so the tool and the F/T sensor
+that the URDF lacks enter the base parameters), and the estimate uses
+:func:`forcesense.robot.identified_model`, the URDF model whose inertials give the identified
+torques Y_B·β̂ (its RNEA is checked against ``DriveIdentification.model_torque``). In the
+inertial fit the shoulder pan's gain joins the wrists' as undetermined: its torque is inertial
+only, so its gain and its own inertia trade off (relative uncertainty 0.16). Refused gains take the
+gains of the fit above as priors (shoulder pan 6.63 N·m/A, identified there against the nominal
+model; the wrists the controller's ratios), and the torque scale is the shoulder lift's gain of
+the fit above (11.58 N·m/A, ``identify_drive``'s default scale reference). Ablation (full runs
+only): the controller's ratios as the priors and the scale (shoulder pan and wrist 3, with too
+few standstill samples, then take the other joints' median, 10.69 N·m/A).
+
 Ground truth: the F/T sensor. Its clock is put on the controller's by the two start-time files
 and checked/refined by cross-correlating the force magnitudes (the refinement is used when it
 stays within the start files' resolution plus half a controller sample; beyond that it would
@@ -47,9 +60,23 @@ missing from the URDF) that the UR's own model does not have. At standstill the 
 holds an unknown share of any torque (the shoulder runs a stick-slip limit cycle of ±8 N·m with
 no external force): neither estimate can see through it.
 
+With the identified model: 7.0 N tared (contact samples 6.9 N) and 9.2 N as estimated (contact
+9.2 N): the static offset falls from 9.4 to 6.6 N, not below the UR's. What is left lies inside
+the static friction: before the push the identified model's τ_ext is −0.09 / +2.51 / +0.47 /
++1.03 / −0.16 / +0.41 N·m per joint (nominal model −0.09 / −0.10 / −1.93 / +1.29 / −0.21 /
++0.03), each within its joint's Coulomb level (4.9 / 8.8 / 4.7 / 2.5 / 2.0 / 1.8 N·m), where
+friction can hold any torque and no free-space fit says which. The fit itself is weak where it
+matters: 20 of the 36 base parameters are poorly determined, the elbow's gain moves from 8.7 to
+6.3 ± 0.4 N·m/A (its gain and the forearm's gravity trade off, only the shoulder's fixed scale
+separates them), and every rebuilt body is physically inconsistent (``inertial_consistency``:
+M(q) indefinite at random configurations, min eigenvalue −0.69 kg·m², positive on the test
+movement; fine for this estimate, which never inverts M, not for simulation). The ablation with
+the controller's ratios is worse (10.4 N tared, 11.0 N as estimated): its shoulder pan gain,
+10.69 instead of 6.63 N·m/A, scales that joint's torque of the push.
+
 ``--quick`` runs on the subsets in ``tests/data`` (identification on the Movement_No9 subset,
-the wrist prior from the Movement_No10 subset): its figures exercise the code, they mean
-nothing.
+the wrist prior from the Movement_No10 subset, the identified model without its ablation): its
+figures exercise the code, they mean nothing.
 
 Usage::
 
@@ -79,7 +106,9 @@ from forcesense.io.logs import (
     load_log,
 )
 from forcesense.recording import Recording
+from forcesense.robot.excitation import inverse_dynamics_series
 from forcesense.robot.filtering import filter_recording
+from forcesense.robot.identified_model import identified_model, inertial_consistency
 from forcesense.robot.identify import DriveIdentification, identify_drive
 from forcesense.robot.model import RobotModel, load_robot
 
@@ -140,22 +169,27 @@ def identify(
     prior: np.ndarray,
     quick: bool,
     prior_note: dict[str, str] | None = None,
+    *,
+    inertial: bool = False,
+    prior_name: str = "controller prior",
 ) -> tuple[DriveIdentification, dict[str, str]]:
     """Identify every joint; refused gains take the controller's prior (friction still fitted).
 
-    ``prior_note`` adds a remark to a joint's prior (e.g. where it came from).
+    ``prior_note`` adds a remark to a joint's prior (e.g. where it came from). With
+    ``inertial`` the base inertial parameters are identified too, the torque scale fixed by
+    ``prior`` on the joint of largest model torque (see :func:`identify_drive`).
     """
     notes = prior_note or {}
     kw: dict[str, Any] = {"min_reversals": 1} if quick else {}
     if np.all(np.isfinite(prior)):  # without a prior for every joint, a refusal raises
         kw.update(nominal_gains=prior, refused="fix_gain")
-    ident = identify_drive(train, robot, max_gain_rel_std=MAX_GAIN_REL_STD, **kw)
+    ident = identify_drive(train, robot, max_gain_rel_std=MAX_GAIN_REL_STD, inertial=inertial, **kw)
     source: dict[str, str] = {}
     for fit in ident.joints:
         if fit.name not in ident.refused:
             source[fit.name] = "identified"
             continue
-        what = "controller prior" + (f" ({notes[fit.name]})" if fit.name in notes else "")
+        what = prior_name + (f" ({notes[fit.name]})" if fit.name in notes else "")
         then = "friction identified at this gain" if fit.identified else "no friction model"
         source[fit.name] = f"{what}: {ident.refused[fit.name]}; {then}"
     return ident, source
@@ -183,9 +217,13 @@ def tcp_force(
     joints: list[int] | None = None,
     weighted: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 3) TCP force [N] (world = base_link axes) from the currents, and the valid mask."""
-    tau_ext = ident.predict_torque(rec, filtered=filtered) - ident.model_torque(
-        rec, robot, filtered=filtered
+    """(N, 3) TCP force [N] (world = base_link axes) from the currents, and the valid mask.
+
+    The model torque is the RNEA of ``robot`` (the nominal model, or the identified one of an
+    inertial identification) on the identification's filtered signals.
+    """
+    tau_ext = ident.predict_torque(rec, filtered=filtered) - model_torque(
+        rec, robot, ident, filtered=filtered
     )
     valid = (
         filter_recording(rec, signal=None, cutoff=ident.cutoff).valid
@@ -200,6 +238,22 @@ def tcp_force(
         A = Jv.T / sigma[k][:, None]
         out[k] = np.linalg.lstsq(A, tau_ext[k, use] / sigma[k], rcond=None)[0]
     return out, valid
+
+
+def model_torque(
+    rec: Recording, robot: RobotModel, ident: DriveIdentification, *, filtered: bool = True
+) -> np.ndarray:
+    """(N, nv) RNEA of ``robot`` [N·m] on q, q̇, q̈ through the identification's filter.
+
+    For an identification without inertials this is exactly ``ident.model_torque``.
+    """
+    f = filter_recording(
+        rec.reordered(robot.joint_names),
+        signal=None,
+        cutoff=ident.cutoff if filtered else None,
+        edge_samples=0,
+    )
+    return inverse_dynamics_series(robot, f.q, f.dq, f.ddq)
 
 
 def flange_rotations(rec: Recording, robot: RobotModel) -> np.ndarray:
@@ -377,6 +431,28 @@ def run(data: Path, quick: bool) -> dict[str, Any]:
     est3 = None
     if len(identified) >= 3:
         est3, _ = tcp_force(rec, robot, ident, joints=identified, weighted=False)
+    # -- the identified model: the drive and the base inertials identified together on the
+    # same training movements; the refused joints' gains and the torque scale at the gains of
+    # the fit above (its shoulder-lift gain: the library's default scale reference), and, as an
+    # ablation (full runs only), at the controller's ratios.
+    train = [r for _, _, r in train_logs]
+    fit_notes = {
+        n: "identified there against the nominal model" if s == "identified" else
+        "the controller's ratio there"
+        for n, s in gain_source.items()
+    }  # fmt: skip
+    variants = {"identified model": (ident.drive.gains, "prior from the fit above", fit_notes)}
+    if not quick:
+        variants["identified model, controller prior"] = (prior, "controller prior", notes)
+    inertial: dict[str, dict[str, Any]] = {}
+    inertial_est: dict[str, np.ndarray] = {}
+    for label, (p_gains, p_name, p_notes) in variants.items():
+        report, est_i = inertial_variant(
+            train, robot, p_gains, p_notes, p_name, quick, rec, valid, quiet
+        )
+        inertial[label] = report
+        if est_i is not None:
+            inertial_est[label] = est_i
     ur_lag = estimate_clock_offset(
         rec.t[ok],
         np.linalg.norm(truth[ok], axis=1),
@@ -397,8 +473,12 @@ def run(data: Path, quick: bool) -> dict[str, Any]:
             "UR log_tcp_force (tared)": rmse((ur - ur_tare)[sel], truth[sel]),
             "forcesense (as estimated)": rmse(est[sel], truth[sel]),
             "UR log_tcp_force (as logged)": rmse(ur[sel], truth[sel]),
-            "forcesense unfiltered (tared)": rmse((est_raw - raw_tare)[sel], truth[sel]),
         }
+        for label, est_i in inertial_est.items():
+            tare_i = np.asarray(inertial[label]["tare_N"])
+            r[f"forcesense, {label} (tared)"] = rmse((est_i - tare_i)[sel], truth[sel])
+            r[f"forcesense, {label} (as estimated)"] = rmse(est_i[sel], truth[sel])
+        r["forcesense unfiltered (tared)"] = rmse((est_raw - raw_tare)[sel], truth[sel])
         if est3 is not None:
             r["forcesense 3 identified joints, exact (tared)"] = rmse(
                 (est3 - est3[quiet].mean(axis=0))[sel], truth[sel]
@@ -432,6 +512,7 @@ def run(data: Path, quick: bool) -> dict[str, Any]:
         "contact_threshold_N": thr,
         "ft_bias": bias.tolist(),
         "forcesense_tare_N": tare.tolist(),
+        "tau_ext_standstill_Nm": standstill_torque(rec, robot, ident, quiet).tolist(),
         "ur_tare_N": ur_tare.tolist(),
         "ft_repeated_rows": ft.report["repeated_rows"],
         "ft_rows": ft.report["rows"],
@@ -447,8 +528,108 @@ def run(data: Path, quick: bool) -> dict[str, Any]:
             "ur_lag_correlation": ur_lag.correlation,
         },
         "frames": frames,
+        "inertial": inertial,
         "rmse": rows,
     }
+
+
+def inertial_variant(
+    train: list[Recording],
+    robot: RobotModel,
+    prior: np.ndarray,
+    notes: dict[str, str],
+    prior_name: str,
+    quick: bool,
+    rec: Recording,
+    valid: np.ndarray,
+    quiet: np.ndarray,
+) -> tuple[dict[str, Any], np.ndarray | None]:
+    """Identify with ``inertial=True``, build the identified model, estimate the TCP force.
+
+    ``valid`` are the samples of the nominal estimate, ``quiet`` the no-contact interval (the
+    tare). Returns the report and the (N, 3) force, or a report with the reason and None when
+    the identification refuses (an ``ObservabilityError``).
+    """
+    t0 = time.perf_counter()
+    try:
+        ident, source = identify(
+            train, robot, prior, quick, notes, inertial=True, prior_name=prior_name
+        )
+    except ObservabilityError as exc:
+        return {"error": str(exc), "unobservable": list(exc.unobservable)}, None
+    seconds = time.perf_counter() - t0
+    base = ident.base_parameters
+    if base is None:
+        raise RuntimeError("the inertial identification returned no base parameters")
+    for j, fit in enumerate(ident.joints):  # the scale joint: not refused, but its gain fixed
+        if source[fit.name] == "identified" and ident.gains_std[j] == 0:
+            source[fit.name] = f"scale reference: {base.scale_reference}"
+    robot_id = identified_model(robot, ident)
+    est, valid_id = tcp_force(rec, robot_id, ident)
+    if not np.array_equal(valid_id, valid):
+        raise RuntimeError("the identified model's estimate has other valid samples")
+    head = rec.slice(0, min(len(rec), 500))
+    check = np.max(np.abs(model_torque(head, robot_id, ident) - ident.model_torque(head, robot)))
+    cons, nominal = inertial_consistency(robot_id), inertial_consistency(robot)
+    test_eig = min(float(np.linalg.eigvalsh(robot_id.mass_matrix(q))[0]) for q in rec.q[::25])
+    return {
+        "identification_s": seconds,
+        "gains": ident.drive.gains.tolist(),
+        "gains_std": ident.gains_std.tolist(),
+        "gain_source": source,
+        "scale_reference": base.scale_reference,
+        "coulomb": ident.drive.coulomb.tolist(),
+        "fit_residual_rms": ident.residual_rms.tolist(),
+        "base_parameters": len(base.names),
+        "poorly_determined": len(base.poorly_determined),
+        "condition_number": base.condition_number,
+        "model_check_max_abs_Nm": float(check),
+        "body_mass_kg": cons.mass.tolist(),
+        "nominal_body_mass_kg": nominal.mass.tolist(),
+        "pseudo_inertia_min_eig": cons.pseudo_inertia_min_eig.tolist(),
+        "inconsistent_bodies": list(cons.inconsistent_bodies),
+        "min_mass_eigenvalue_random": cons.mass_matrix_min_eig,
+        "min_mass_eigenvalue_test": test_eig,
+        "min_mass_eigenvalue_nominal": nominal.mass_matrix_min_eig,
+        "tau_ext_standstill_Nm": standstill_torque(rec, robot_id, ident, quiet).tolist(),
+        "tare_N": est[quiet].mean(axis=0).tolist(),
+    }, est
+
+
+def standstill_torque(
+    rec: Recording, robot: RobotModel, ident: DriveIdentification, quiet: np.ndarray
+) -> np.ndarray:
+    """(nv,) mean τ_ext = k·i − τ_f − RNEA [N·m] on the no-contact interval (at standstill)."""
+    tau_ext = ident.predict_torque(rec) - model_torque(rec, robot, ident)
+    return np.asarray(tau_ext[quiet].mean(axis=0))
+
+
+def _nm(x: list[float]) -> str:
+    return " ".join(f"{v:+.2f}" for v in x)
+
+
+def _print_inertial(label: str, it: dict[str, Any], coulomb: list[float]) -> None:
+    """The identification behind one identified-model row (or why it failed)."""
+    print(f"  {label}: identify_drive(..., inertial=True) on the same movements")
+    if "error" in it:
+        print(f"    refused: {it['error']}")
+        return
+    for (name, src), g in zip(it["gain_source"].items(), it["gains"], strict=True):
+        print(f"    {name:<20} k = {g:6.2f} N·m/A  ({src.split(': gain undetermined')[0]})")
+    print(
+        f"    {it['base_parameters']} base parameters ({it['poorly_determined']} poorly "
+        f"determined), condition number {it['condition_number']:.3g}; identified_model's "
+        f"RNEA vs Y_B·β̂: {it['model_check_max_abs_Nm']:.1e} N·m"
+    )
+    print(
+        f"    physically inconsistent bodies: {', '.join(it['inconsistent_bodies']) or 'none'}; "
+        f"min eig M(q): {it['min_mass_eigenvalue_random']:.3g} kg·m² at random configurations, "
+        f"{it['min_mass_eigenvalue_test']:.3g} on the test movement (nominal "
+        f"{it['min_mass_eigenvalue_nominal']:.3g})"
+    )
+    print(f"    τ_ext at standstill before the push [N·m]: {_nm(it['tau_ext_standstill_Nm'])}")
+    print(f"    its Coulomb levels [N·m]: {_nm(it['coulomb'])} (fit above: {_nm(coulomb)})")
+    print(f"    tare (static offset) [N]: {_nm(it['tare_N'])}")
 
 
 def _fmt(r: dict[str, Any]) -> str:
@@ -480,6 +661,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     for name, g, src in zip(out["gain_source"], out["gains"], out["gain_source"].values(),
                             strict=True):  # fmt: skip
         print(f"    {name:<20} k = {g:6.2f} N·m/A  ({src})")
+    print(f"    τ_ext at standstill before the push [N·m]: {_nm(out['tau_ext_standstill_Nm'])}")
+    for label, it in out["inertial"].items():
+        _print_inertial(label, it, out["coulomb"])
     print(
         f"  F/T clock: start files {c['offset_from_start_files_s'] * 1e3:+.2f} ms "
         f"(resolution {c['start_files_resolution_s'] * 1e3:g} ms), cross-correlation "
@@ -502,11 +686,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     )
     print(f"    sign report: {fr['sign_report']['message']}")
     head = "".join(f"{h:>8}" for h in [*AXES, "|e|", "||F||"])
+    width = max(52, *(len(k) for k in out["rmse"]["all"]))
     for sel in ("all", "contact"):
         n = out["samples"] if sel == "all" else out["contact_samples"]
-        print(f"\n  RMSE vs F/T [N], {sel} samples ({n}), base_link axes {head}")
+        print(
+            f"\n  RMSE vs F/T [N], {sel} samples ({n}), base_link axes {' ' * (width - 52)}{head}"
+        )
         for label, r in out["rmse"][sel].items():
-            print(f"    {label:<52}{_fmt(r)}")
+            print(f"    {label:<{width}}{_fmt(r)}")
     print(f"\n({out['seconds']:.1f} s)")
     return out
 

@@ -2,6 +2,11 @@
 
 from forcesense.robot.bundled import ROBOTS, bundled_robot, bundled_urdf
 from forcesense.robot.drive import DriveModel, smooth_sign
+from forcesense.robot.identified_model import (
+    InertialConsistency,
+    identified_model,
+    inertial_consistency,
+)
 from forcesense.robot.identify import DriveIdentification, identify_drive
 from forcesense.robot.meshes import LinkMesh
 from forcesense.robot.model import RobotModel, load_robot
@@ -11,12 +16,15 @@ __all__ = [
     "ROBOTS",
     "DriveIdentification",
     "DriveModel",
+    "InertialConsistency",
     "LinkMesh",
     "RobotModel",
     "UrdfError",
     "bundled_robot",
     "bundled_urdf",
+    "identified_model",
     "identify_drive",
+    "inertial_consistency",
     "load_robot",
     "read_urdf",
     "smooth_sign",
