@@ -16,7 +16,11 @@ RNEA_nominal − τ_measured, plus 0.05 N·m white noise); the output says which
   joint torque reaches 2 N·m (a lever of 0.1 m: points close to the joint axes give little
   torque and are slower to see). Anchors: IMU-fused detection 3–39 ms, SafePR 25–275 ms.
 * **Isolation**: the link of the final event (primary) and whether the true link is among the
-  candidates, for links 4–7 (target ≥ 95 %).
+  candidates, for links 4–7 (target ≥ 95 %). The dynamic detector isolates with a
+  ``ContactLocalizer`` (the surface point contact that best explains the event's most
+  significant residual, among the links the joint pattern allows); its joint-pattern link
+  alone (the most distal significant joint) is printed too. Impact points are drawn on the
+  surface a finger can reach (``surface_point``: not inside a neighbouring link's hull).
 * **Classification**: impacts (accidental) against 10 N pushes held 1–1.5 s and 10 N
   turning hand guidance at the end effector held 1.2–2 s (intentional); target ≥ 95 %.
 
@@ -47,6 +51,7 @@ from scipy.signal import lfilter
 from forcesense.robot import load_robot
 from forcesense.sensorless.collision import FEATURES, CollisionDetector, calibrate_thresholds
 from forcesense.sensorless.intent import ContactClassifier
+from forcesense.sensorless.localization import ContactLocalizer, SurfaceSampling
 from forcesense.sensorless.samples import ExternalTorqueEstimate, samples_of
 from forcesense.sim import JointController, JointReference, ModelMismatch, SensorSuite, simulate
 from forcesense.sim.contacts import Push, ScriptedForce, Tap
@@ -205,10 +210,12 @@ def impacts(setup: Setup, detectors: dict, n: int, rng: np.random.Generator) -> 
                 ev = [e for e in log.events if t0 - 0.01 <= e.detected_at < t0 + 0.2]
                 if ev and ev[0].onset >= t0 - 0.1:  # not an alarm that was already on
                     delays.append(ev[0].detected_at - t0)
-                    iso.append((link, ev[0].isolation.link, link in ev[0].isolation.candidates))
+                    i = ev[0].isolation
+                    iso.append((link, i.link, link in i.candidates,
+                                det._isolate(i.ratio).link))  # fmt: skip
                 else:
                     delays.append(np.inf)
-                    iso.append((link, "", False))
+                    iso.append((link, "", False, ""))
         d = np.array(delays) * 1e3
         ok = d[np.isfinite(d)]
         distal = [x for x in iso if x[0] != "panda_link3"]
@@ -223,6 +230,7 @@ def impacts(setup: Setup, detectors: dict, n: int, rng: np.random.Generator) -> 
             "strong_impacts": int(np.sum(strong)),
             "isolation_primary_links4to7": _mean([x[1] == x[0] for x in distal]),
             "isolation_candidates_links4to7": _mean([x[2] for x in distal]),
+            "isolation_joint_pattern_links4to7": _mean([x[3] == x[0] for x in distal]),
             "isolation_primary_per_link": per_link,
         }  # fmt: skip
     return out
@@ -295,8 +303,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     est, smp = setup.calibration(cal_s, 2 if args.quick else 10, seed=args.seed + 1)
     dyn = calibrate_thresholds(est, smp, setup.robot)
     static = calibrate_thresholds(est, robot=setup.robot, kind="static")
+    sampling = SurfaceSampling.from_robot(setup.robot)  # every link with a mesh
+    localizer = ContactLocalizer(setup.robot, sampling, torque_noise=dyn.smooth_noise)
     detectors = {
-        "dynamic": CollisionDetector(setup.robot, dyn),
+        "dynamic": CollisionDetector(setup.robot, dyn, localizer=localizer),
         "baseline": CollisionDetector(setup.robot, static, still_velocity=None),
     }
     fa = false_alarms(setup, detectors, fa_s, args.seed)
@@ -357,6 +367,8 @@ def _print(out: dict[str, Any]) -> None:
         (f"  of those with peak |τ_ext| ≥ {STRONG:g} N·m", "within_10ms_strong", "{:.0%}", imp),
         ("isolation links 4-7, primary link", "isolation_primary_links4to7", "{:.0%}", imp),
         ("isolation links 4-7, among candidates", "isolation_candidates_links4to7", "{:.0%}",
+         imp),
+        ("  joint pattern alone (no localizer)", "isolation_joint_pattern_links4to7", "{:.0%}",
          imp),
         ("classification accuracy", "accuracy", "{:.0%}", cls),
         ("decision latency accidental [ms]", "latency_ms_accidental", "{:.0f}", cls),

@@ -45,6 +45,46 @@ class LinkMesh:
         return a + u[:, None] * (b - a) + v[:, None] * (c - a), self.normals[tri]
 
 
+@dataclass(frozen=True, eq=False)
+class ConvexHull:
+    """A link's convex hull in its frame: planes n·x + d ≤ 0 inside, and a bounding sphere.
+
+    Attributes:
+        normals: (H, 3) outward unit normals of the hull's planes (link frame).
+        offsets: (H,) their offsets d [m].
+        center: (3,) bounding-sphere centre [m]. radius: its radius [m].
+    """
+
+    normals: FloatArray
+    offsets: FloatArray
+    center: FloatArray
+    radius: float
+
+    def outside_distance(self, points: FloatArray) -> FloatArray:
+        """Return max_k (n_k·x + d_k) of (N, 3) points (link frame), (N,) [m].
+
+        Negative inside the hull; outside, at most the Euclidean distance to it.
+        """
+        return np.asarray(np.max(points @ self.normals.T + self.offsets, axis=1))
+
+
+def convex_hull(mesh: LinkMesh) -> ConvexHull | None:
+    """The convex hull of a mesh, or None for a flat or degenerate one."""
+    from scipy.spatial import ConvexHull as _Qhull
+    from scipy.spatial import QhullError
+
+    try:
+        eq = _Qhull(mesh.vertices).equations
+    except QhullError:
+        return None
+    center = 0.5 * (mesh.vertices.min(axis=0) + mesh.vertices.max(axis=0))
+    radius = float(np.linalg.norm(mesh.vertices - center, axis=1).max())
+    arrays = [np.ascontiguousarray(a) for a in (eq[:, :3], eq[:, 3], center)]
+    for a in arrays:
+        a.setflags(write=False)
+    return ConvexHull(arrays[0], arrays[1], arrays[2], radius)
+
+
 def merge_meshes(link: str, parts: list[tuple[FloatArray, np.ndarray]]) -> LinkMesh:
     """Merge (vertices, faces) parts into one :class:`LinkMesh` with normals and areas."""
     verts, faces, offset = [], [], 0

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError, ShapeError
 from forcesense.robot.bundled import bundled_robot, bundled_urdf, share_dir
-from forcesense.robot.meshes import LinkMesh, load_mesh_file, merge_meshes
+from forcesense.robot.meshes import ConvexHull, LinkMesh, convex_hull, load_mesh_file, merge_meshes
 from forcesense.robot.urdf import UrdfError, UrdfText, read_urdf
 from forcesense.spatial import skew
 
@@ -278,6 +278,42 @@ class RobotModel:
             v_link = v @ np.array(T_link_geom.rotation).T + np.array(T_link_geom.translation)
             parts.setdefault(link, []).append((v_link, f))
         return {link: merge_meshes(link, p) for link, p in parts.items()}
+
+    @cached_property
+    def link_hulls(self) -> dict[str, ConvexHull]:
+        """Convex hull of each link's collision mesh (link frame), where it has a volume."""
+        return {k: h for k, m in self.link_meshes.items() if (h := convex_hull(m)) is not None}
+
+    def touchable(
+        self, q: ArrayLike, link: str, points_in_link: ArrayLike, clearance: float = 3e-3
+    ) -> np.ndarray:
+        """Which surface points of ``link`` a finger could touch at ``q``: (N,) bool.
+
+        A point is hidden when it lies inside, or closer than ``clearance`` [m] to, the convex
+        hull of another link (links overlap at the joints; a face a neighbour covers cannot be
+        touched). Distances outside a hull are measured by its farthest face plane.
+
+        Raises:
+            InputError: a model without meshes, an unknown link. ShapeError: points not (N, 3).
+        """
+        qq = self._q(q)
+        pts = as_float_array(points_in_link, "points_in_link", ndim=2)
+        if pts.shape[1] != 3:
+            raise ShapeError(f"points_in_link must be (N, 3), got {pts.shape}",
+                             field="points_in_link")  # fmt: skip
+        T_world_link = self.frame_pose(qq, link)
+        p_world = pts @ T_world_link[:3, :3].T + T_world_link[:3, 3]
+        hidden = np.zeros(len(pts), dtype=bool)
+        for other, hull in self.link_hulls.items():
+            if other == link:
+                continue
+            T = self.frame_pose(qq, other)
+            x = (p_world - T[:3, 3]) @ T[:3, :3]  # into the other link's frame
+            near = np.einsum("ni,ni->n", x - hull.center, x - hull.center) < (
+                hull.radius + clearance) ** 2  # fmt: skip
+            if near.any():
+                hidden[near] |= hull.outside_distance(x[near]) < clearance
+        return ~hidden
 
 
 def load_robot(name: str, *, load_meshes: bool = True) -> RobotModel:

@@ -62,8 +62,9 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from forcesense._validate import FloatArray, as_float_array, positive
-from forcesense.errors import InputError, ObservabilityError, ShapeError
+from forcesense.errors import ForcesenseError, InputError, ObservabilityError, ShapeError
 from forcesense.robot.model import RobotModel
+from forcesense.sensorless.localization import ContactLocalization, ContactLocalizer
 from forcesense.sensorless.samples import ExternalTorqueEstimate, JointSample
 
 __all__ = [
@@ -379,6 +380,10 @@ class Isolation:
         significant: indices of the joints whose peak residual reached the isolation level.
         ratio: (nv,) peak 5 ms-averaged |τ̂_j − b_j| over the event so far, divided by the
             significance level (≥ 1: significant) [-].
+        localization: with a ``localizer``, the point contact that best explains the event's
+            most significant 5 ms-averaged τ̂ − b among the candidate links and the link
+            before them; ``link`` is then its link and ``candidates`` are ordered by its link
+            probabilities. None without a localizer (or before the event's end).
     """
 
     joint: int
@@ -387,6 +392,7 @@ class Isolation:
     candidates: tuple[str, ...]
     significant: tuple[int, ...]
     ratio: FloatArray
+    localization: ContactLocalization | None = None
 
 
 @dataclass(frozen=True)
@@ -480,6 +486,9 @@ class CollisionDetector:
         identify_min_joints: fewest joints from the base to the contact link for it [-].
         on_collision: called once per collision at detection with its :class:`CollisionEvent`.
         on_release: called once per collision when it ends, with the final event.
+        localizer: a :class:`~forcesense.sensorless.localization.ContactLocalizer` for the
+            same robot, or None: the final isolation of each event then comes from the
+            surface point contact that best explains the torques (module docstring).
 
     Raises:
         InputError: thresholds for other joints, counts < 1, non-positive fractions.
@@ -494,6 +503,7 @@ class CollisionDetector:
         identify: Identify | None = None, identify_every: int = 10, identify_min_joints: int = 3,
         on_collision: Callable[[CollisionEvent], None] | None = None,
         on_release: Callable[[CollisionEvent], None] | None = None,
+        localizer: ContactLocalizer | None = None,
     ) -> None:  # fmt: skip
         if thresholds.joint_names != robot.joint_names:
             raise InputError(f"thresholds are for joints {thresholds.joint_names}, the robot "
@@ -531,6 +541,13 @@ class CollisionDetector:
         self.identify, self.identify_every = identify, int(identify_every)
         self.identify_min_joints = int(identify_min_joints)
         self.on_collision, self.on_release = on_collision, on_release
+        if localizer is not None and localizer.robot.joint_names != robot.joint_names:
+            raise InputError("the localizer was built for another robot; build it from the "
+                             "same robot model", field="localizer")  # fmt: skip
+        if localizer is not None and localizer._L is None:
+            raise InputError("the localizer needs a torque_noise (e.g. the thresholds' "
+                             "smooth_noise)", field="localizer")  # fmt: skip
+        self.localizer = localizer
         meshed = set(robot.link_meshes) if robot.geometry is not None else set()
         groups: list[list[str]] = [[] for _ in range(robot.nv)]
         for f in robot.model.frames:  # the links each joint moves rigidly, meshed ones first
@@ -558,6 +575,8 @@ class CollisionDetector:
         self._last: CollisionEvent | None = None
         self._base, self._smooth = np.zeros(nv), np.zeros(nv)
         self._peak, self._peak_ratio = np.zeros(nv), np.zeros(nv)
+        self._best = -1.0  # the event's most significant sample: Σ dev², q, τ̂ − b
+        self._best_q, self._best_tau = np.zeros(nv), np.zeros(nv)
         self._ident: object | None = None
 
     def _dev_thr(self, thr: FloatArray) -> FloatArray:
@@ -660,6 +679,9 @@ class CollisionDetector:
             self._peak = np.maximum(self._peak, np.abs(tau))
             dev = np.abs(self._smooth - self._base) / self._significance(thr)
             self._peak_ratio = np.maximum(self._peak_ratio, dev)
+            if self.localizer is not None and (score := float(dev.dot(dev))) > self._best:
+                self._best, self._best_q = score, q
+                self._best_tau = self._smooth - self._base
             self._since += 1
             calm = float((np.abs(tau - self._base) / dev_thr).max()) < self.release_fraction
             calm = calm and float((np.abs(tau) / thr).max()) <= 1.0  # no alarm: no chatter
@@ -692,6 +714,8 @@ class CollisionDetector:
         onset = t if self._onset_t is None else self._onset_t
         self._peak = np.abs(tau)
         self._peak_ratio = np.abs(self._smooth - self._base) / self._significance(thr)
+        self._best, self._best_q = float(self._peak_ratio.dot(self._peak_ratio)), q
+        self._best_tau = self._smooth - self._base
         self._since, self._quiet, self._ident = 0, 0, None
         q, tau, thr = (as_float_array(x, "x", readonly=True) for x in (q, tau, thr))
         self._active = CollisionEvent(self._events, onset, t, t - onset,
@@ -700,11 +724,31 @@ class CollisionDetector:
         if self.on_collision is not None:
             self.on_collision(self._active)
 
+    def _localize(self, ratio: FloatArray) -> Isolation:
+        """The final isolation: :meth:`_isolate`, then the localizer among its links."""
+        iso = self._isolate(ratio)
+        loc = self.localizer
+        if loc is None:
+            return iso
+        parent = self._parents[iso.joint]
+        links = [*iso.candidates, *(self._groups[parent] if parent >= 0 else [])]
+        links = [k for k in dict.fromkeys(links) if k in loc.links]
+        if not links:
+            return iso
+        try:
+            found = loc.localize(self._best_q, self._best_tau, links=links)
+        except ForcesenseError:  # e.g. every candidate point hidden: keep the joint pattern
+            return iso
+        prob = found.link_probability
+        order = sorted(links, key=lambda k: -prob.get(k, 0.0))
+        rest = [k for k in iso.candidates if k not in order]
+        return replace(iso, link=found.link, candidates=tuple(order + rest), localization=found)
+
     def _final(self, t: float | None) -> CollisionEvent:
         if self._active is None:  # pragma: no cover - callers check
             raise InputError("no active collision", field="state")
         peak = as_float_array(self._peak, "peak", readonly=True)
-        return replace(self._active, released_at=t, isolation=self._isolate(self._peak_ratio),
+        return replace(self._active, released_at=t, isolation=self._localize(self._peak_ratio),
                        peak=peak)  # fmt: skip
 
     def _release(self, t: float) -> None:

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from forcesense._validate import FloatArray
-from forcesense.errors import InputError
+from forcesense.errors import GeometryError, InputError
 from forcesense.recording import Recording
 from forcesense.robot.model import RobotModel
 from forcesense.sim.contacts import (
@@ -88,12 +88,30 @@ def ee_link(robot: RobotModel) -> str:
 
 
 def surface_point(
-    robot: RobotModel, link: str, q: FloatArray, rng: np.random.Generator
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """A random point on ``link``'s surface: (point_in_link, point_in_world, normal_in_world)."""
-    p, n = robot.link_meshes[link].sample_surface(1, rng)
-    T = robot.frame_pose(q, link)
-    return p[0], T[:3, :3] @ p[0] + T[:3, 3], T[:3, :3] @ n[0]
+    robot: RobotModel, link: str, q: FloatArray, rng: np.random.Generator, *,
+    clearance: float | None = 3e-3,
+) -> tuple[FloatArray, FloatArray, FloatArray]:  # fmt: skip
+    """A random touchable point of ``link``: (point_in_link, point_in_world, normal_in_world).
+
+    Uniform over the part of the surface a finger can reach at ``q``: points inside, or
+    closer than ``clearance`` [m] to, another link's convex hull are drawn again
+    (:meth:`RobotModel.touchable`; None: anywhere on the mesh).
+
+    Raises:
+        GeometryError: no touchable point found in 2048 draws.
+    """
+    mesh = robot.link_meshes[link]
+    for _ in range(32):
+        p, n = mesh.sample_surface(64, rng)
+        ok = np.ones(len(p), dtype=bool) if clearance is None else robot.touchable(
+            q, link, p, clearance)  # fmt: skip
+        if ok.any():
+            k = int(np.argmax(ok))
+            T = robot.frame_pose(q, link)
+            return p[k], T[:3, :3] @ p[k] + T[:3, 3], T[:3, :3] @ n[k]
+    raise GeometryError(f"no touchable point on {link} at this configuration (clearance "
+                        f"{clearance} m); pass clearance=None to draw anywhere",
+                        field="link")  # fmt: skip
 
 
 def into_surface(normal: FloatArray, magnitude: float, rng: np.random.Generator) -> FloatArray:

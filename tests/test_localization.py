@@ -1,0 +1,276 @@
+"""Contact localization against truth in pure kinematics: τ = J_pᵀ·f, no simulator."""
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull
+
+from forcesense.errors import ForcesenseError, InputError, NonFiniteError, ShapeError
+from forcesense.robot import load_robot
+from forcesense.sensorless.localization import (
+    DEFAULT_CLEARANCE,
+    ContactLocalizer,
+    SurfaceSampling,
+    localize_contact,
+)
+from forcesense.sensorless.observability import point_mesh_distance
+from forcesense.sensorless.samples import ExternalTorqueEstimate
+from forcesense.sim.scenarios import home, into_surface, surface_point
+
+DISTAL = [f"panda_link{i}" for i in range(4, 8)]
+SIGMA = 0.05  # torque noise [N·m]
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_robot("panda")
+
+
+@pytest.fixture(scope="module")
+def sampling(panda):
+    return SurfaceSampling.from_robot(panda, ["panda_link3", *DISTAL], spacing=0.01)
+
+
+@pytest.fixture(scope="module")
+def hulls(panda):
+    """Plane equations (n·x + d ≤ 0 inside) of every link's convex hull, link frame."""
+    return {k: ConvexHull(m.vertices).equations for k, m in panda.link_meshes.items()}
+
+
+def touchable(robot, hulls, q, link, p_world, clearance=DEFAULT_CLEARANCE):
+    """True when the point keeps ``clearance`` from every other link's hull (written anew)."""
+    for other, eq in hulls.items():
+        if other == link:
+            continue
+        T = robot.frame_pose(q, other)
+        x = T[:3, :3].T @ (p_world - T[:3, 3])
+        if np.max(eq[:, :3] @ x + eq[:, 3]) < clearance:
+            return False
+    return True
+
+
+def contact_case(robot, hulls, rng, link, force, noise):
+    """Random q, a random touchable surface point on ``link``, a force into it, τ = J_pᵀ·f."""
+    q = robot.random_configuration(rng)
+    while True:
+        p_link, p_world, n_world = surface_point(robot, link, q, rng)
+        if touchable(robot, hulls, q, link, p_world):
+            break
+    f = into_surface(n_world, force, rng)
+    tau = robot.point_jacobian(q, link, p_link)[:3].T @ f + rng.normal(0.0, noise, robot.nv)
+    return q, p_world, f, tau
+
+
+# ------------------------------------------------------------------------------ sampling
+def test_sampling_is_regular_deterministic_and_on_the_surface(panda, sampling):
+    again = SurfaceSampling.from_robot(panda, ["panda_link5"], spacing=0.01)
+    np.testing.assert_array_equal(again["panda_link5"].points, sampling["panda_link5"].points)
+    for link in DISTAL:
+        s, mesh = sampling[link], panda.link_meshes[link]
+        assert 300 <= len(s) <= 2500, (link, len(s))
+        np.testing.assert_allclose(np.linalg.norm(s.normals, axis=1), 1.0, atol=1e-12)
+        np.testing.assert_allclose(s.normals, mesh.normals[s.faces])
+        # on the mesh, and the normals point outward (the Panda's collision meshes are convex)
+        for p in s.points[:: max(1, len(s) // 40)]:
+            assert point_mesh_distance(p, mesh.vertices, mesh.faces) < 1e-9
+        centre = mesh.vertices.mean(axis=0)
+        assert np.all(np.einsum("ij,ij->i", s.points - centre, s.normals) > 0)
+        # about 1 cm apart: nearest-neighbour distances
+        d = np.linalg.norm(s.points[:, None] - s.points[None], axis=2)
+        np.fill_diagonal(d, np.inf)
+        assert 0.004 < np.median(d.min(axis=1)) < 0.012
+        assert not s.points.flags.writeable
+    coarse = SurfaceSampling.from_robot(panda, ["panda_link5"], spacing=0.02)
+    assert 0.15 < len(coarse["panda_link5"]) / len(sampling["panda_link5"]) < 0.4
+    assert set(sampling.occluders) == set(panda.link_meshes)
+    assert sampling.n_points == sum(len(sampling[k]) for k in sampling.link_names)
+
+
+# ------------------------------------------------------------------------------ truth
+def test_identifies_the_link_of_20N_pushes_on_links_4_to_7(panda, sampling, hulls):
+    """The isolation target: the right link ≥ 95 % (the detector alone: 73 %)."""
+    loc = ContactLocalizer(panda, sampling, links=DISTAL, torque_noise=SIGMA)
+    rng = np.random.default_rng(0)
+    hits, errors, force_errors = [], [], []
+    for k in range(100):
+        link = DISTAL[k % 4]
+        q, p_world, f, tau = contact_case(panda, hulls, rng, link, 20.0, SIGMA)
+        res = loc.localize(q, tau)
+        hits.append(res.link == link)
+        if res.link == link:
+            errors.append(np.linalg.norm(res.point_in_world - p_world))
+            force_errors.append(np.linalg.norm(res.force_in_world - f))
+    assert np.mean(hits) >= 0.95
+    assert np.median(errors) < 0.02  # [m]; link 4's contacts are the loosest
+    assert np.median(force_errors) < 2.0  # [N]
+
+
+def test_noise_free_contacts_are_recovered_exactly(panda, sampling, hulls):
+    """Links 5-7 (5 joints or more): the point within 1 mm, far below the 1 cm spacing."""
+    loc = ContactLocalizer(panda, sampling, links=DISTAL, torque_noise=SIGMA)
+    rng = np.random.default_rng(1)
+    errors = []
+    for k in range(15):
+        link = DISTAL[1 + k % 3]
+        q, p_world, f, tau = contact_case(panda, hulls, rng, link, 20.0, 0.0)
+        res = loc.localize(q, tau)
+        fit = res.fits[link]
+        assert fit.chi2 < 0.1
+        errors.append(np.linalg.norm(fit.point_in_world - p_world))
+        if np.linalg.norm(fit.point_in_world - p_world) < 1e-3:
+            np.testing.assert_allclose(fit.force_in_world, f, atol=0.05)
+    assert np.median(errors) < 1e-4 and np.percentile(errors, 80) < 1e-3
+
+
+def test_the_point_lies_on_the_link_and_the_force_pushes_into_it(panda, sampling, hulls):
+    rng = np.random.default_rng(2)
+    q, _, _, tau = contact_case(panda, hulls, rng, "panda_link6", 20.0, SIGMA)
+    res = localize_contact(panda, q, tau, sampling=sampling, links=DISTAL, torque_noise=SIGMA)
+    mesh = panda.link_meshes[res.link]
+    assert point_mesh_distance(res.point_in_link, mesh.vertices, mesh.faces) < 1e-9
+    T = panda.frame_pose(q, res.link)
+    np.testing.assert_allclose(T[:3, :3] @ res.point_in_link + T[:3, 3], res.point_in_world)
+    fn = res.force_in_world @ res.normal_in_world
+    ft = np.linalg.norm(res.force_in_world - fn * res.normal_in_world)
+    assert fn < 0 and ft <= 0.5 * 1.09 * -fn  # the 8-sided cone circumscribes μ = 0.5
+    # the residual it reports is the one of its own point and force
+    J = panda.point_jacobian(q, res.link, res.point_in_link)
+    e = tau - J[:3].T @ res.force_in_world
+    assert res.chi2 == pytest.approx(float(e @ e) / SIGMA**2, rel=1e-6, abs=1e-9)
+    assert res.rms_residual == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-6)
+    # the report: per-link residuals and probabilities, read-only
+    assert set(res.residual_by_link) == set(DISTAL)
+    assert sum(res.link_probability.values()) == pytest.approx(1.0)
+    assert res.ambiguity_ratio >= 1.0 and res.margin >= 0.0
+    assert res.residual_by_link[res.link] == res.chi2 == res.fits[res.link].chi2
+    assert res.fits["panda_link4"].n_parameters == 4
+    assert res.fits["panda_link7"].n_parameters == 5
+    with pytest.raises(TypeError):
+        res.residual_by_link["panda_link4"] = 0.0  # type: ignore[index]
+    assert not res.point_in_world.flags.writeable
+
+
+def test_early_links_are_reported_ambiguous_not_guessed(panda, sampling, hulls):
+    """Link 3 has 3 joints: many points fit, the result says so (spread or probability)."""
+    loc = ContactLocalizer(panda, sampling, torque_noise=SIGMA)
+    rng = np.random.default_rng(3)
+    flagged = []
+    for _ in range(10):
+        q, _, _, tau = contact_case(panda, hulls, rng, "panda_link3", 20.0, SIGMA)
+        flagged.append(loc.localize(q, tau).ambiguous)
+    assert np.mean(flagged) >= 0.8
+    # a well-seen contact (link 7, 20 N) is not
+    q, _, _, tau = contact_case(panda, hulls, np.random.default_rng(4), "panda_link7", 20.0, 0.0)
+    res = loc.localize(q, tau, links=DISTAL)
+    assert res.link == "panda_link7" and not res.ambiguous and res.point_spread < 0.02
+
+
+def test_candidate_links_and_an_external_torque_estimate(panda, sampling, hulls):
+    rng = np.random.default_rng(5)
+    q, _, _, tau = contact_case(panda, hulls, rng, "panda_link5", 20.0, SIGMA)
+    est = ExternalTorqueEstimate(1.25, tau, std=np.full(panda.nv, SIGMA), valid=False)
+    res = localize_contact(panda, q, est, sampling=sampling, links=["panda_link5", "panda_link6"])
+    assert res.t == 1.25 and res.valid is False
+    assert set(res.fits) == {"panda_link5", "panda_link6"}
+    # the std of the estimate and an explicit torque noise give the same answer
+    same = localize_contact(panda, q, tau, sampling=sampling, torque_noise=SIGMA,
+                            links=["panda_link5", "panda_link6"])  # fmt: skip
+    np.testing.assert_allclose(same.point_in_world, res.point_in_world)
+    # a covariance works too and, for a diagonal one, agrees with the std
+    cov = localize_contact(panda, q, tau, sampling=sampling, links=["panda_link5", "panda_link6"],
+                           torque_noise=np.eye(panda.nv) * SIGMA**2)  # fmt: skip
+    np.testing.assert_allclose(cov.point_in_world, res.point_in_world, atol=1e-9)
+    # a single candidate: no competitor
+    one = localize_contact(panda, q, tau, sampling=sampling, links=["panda_link5"],
+                           torque_noise=SIGMA)  # fmt: skip
+    assert one.ambiguity_ratio == np.inf and one.probability == 1.0
+
+
+def test_surfaces_a_neighbour_covers_are_no_candidates(panda, sampling, hulls):
+    """Link 7's flange face lies under the hand: with the clearance test it is never the answer."""
+    q = home(panda)
+    T = panda.frame_pose(q, "panda_link7")
+    s = sampling["panda_link7"]
+    p_world = s.points @ T[:3, :3].T + T[:3, 3]
+    covered = [
+        i for i in range(len(s)) if not touchable(panda, hulls, q, "panda_link7", p_world[i])
+    ]
+    assert 0 < len(covered) < len(s) // 2
+    i = covered[len(covered) // 2]
+    f = into_surface(T[:3, :3] @ s.normals[i], 20.0, np.random.default_rng(6))
+    tau = panda.point_jacobian(q, "panda_link7", s.points[i])[:3].T @ f
+    free = localize_contact(panda, q, tau, sampling=sampling, links=DISTAL, torque_noise=SIGMA,
+                            clearance=None)  # fmt: skip
+    assert free.link == "panda_link7"
+    assert np.linalg.norm(free.point_in_world - p_world[i]) < 1e-3
+    res = localize_contact(panda, q, tau, sampling=sampling, links=DISTAL, torque_noise=SIGMA)
+    assert touchable(panda, hulls, q, res.link, res.point_in_world, DEFAULT_CLEARANCE - 1e-9)
+    assert np.linalg.norm(res.point_in_world - p_world[i]) > 1e-3
+
+
+# ------------------------------------------------------------------------------ errors
+def test_bad_inputs_raise_clear_errors(panda, sampling):
+    q, tau = home(panda), np.zeros(panda.nv)
+    loc = ContactLocalizer(panda, sampling, torque_noise=SIGMA)
+    with pytest.raises(ShapeError, match="q"):
+        loc.localize(q[:3], tau)
+    with pytest.raises(ShapeError, match="tau_ext"):
+        loc.localize(q, np.zeros(3))
+    with pytest.raises(NonFiniteError):
+        loc.localize(q, np.full(panda.nv, np.nan))
+    with pytest.raises(InputError, match="torque noise"):
+        localize_contact(panda, q, tau, sampling=sampling)
+    with pytest.raises(InputError, match="> 0"):
+        ContactLocalizer(panda, sampling, torque_noise=0.0)
+    with pytest.raises(ShapeError):
+        ContactLocalizer(panda, sampling, torque_noise=np.ones(3))
+    with pytest.raises(InputError, match="positive definite"):
+        ContactLocalizer(panda, sampling, torque_noise=np.zeros((panda.nv, panda.nv)))
+    with pytest.raises(InputError, match="not in the sampling"):
+        loc.localize(q, tau, links=["panda_link2"])
+    with pytest.raises(InputError, match="twice"):
+        ContactLocalizer(panda, sampling, links=["panda_link5", "panda_link5"])
+    with pytest.raises(InputError, match="empty"):
+        ContactLocalizer(panda, sampling, links=[])
+    with pytest.raises(InputError, match="friction"):
+        ContactLocalizer(panda, sampling, friction=-0.1)
+    with pytest.raises(InputError, match="candidates"):
+        ContactLocalizer(panda, sampling, candidates=True)
+    with pytest.raises(InputError, match="clearance"):
+        ContactLocalizer(panda, sampling, clearance=0.5)
+    with pytest.raises(InputError, match="SurfaceSampling"):
+        ContactLocalizer(panda, {"panda_link5": None})  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="spacing"):
+        SurfaceSampling.from_robot(panda, ["panda_link5"], spacing=0.0)
+    with pytest.raises(InputError, match="no collision mesh"):
+        SurfaceSampling.from_robot(panda, ["panda_link8"])
+    with pytest.raises(InputError, match="frame"):
+        SurfaceSampling.from_robot(panda, ["no_such_link"])
+    with pytest.raises(InputError, match="strings"):
+        SurfaceSampling.from_robot(panda, [5])  # type: ignore[list-item]
+    for exc in (ShapeError, NonFiniteError, InputError):
+        assert issubclass(exc, ForcesenseError) and issubclass(exc, ValueError)
+
+
+def test_touchable_points_agree_with_a_delaunay_inside_test():
+    """RobotModel.touchable (hull planes) against scipy's Delaunay point location."""
+    from scipy.spatial import Delaunay
+
+    robot = load_robot("panda")
+    q = home(robot)
+    rng = np.random.default_rng(4)
+    for link in ("panda_link5", "panda_link6", "panda_link7"):
+        p, _ = robot.link_meshes[link].sample_surface(400, rng)
+        ok = robot.touchable(q, link, p, clearance=0.0)
+        T = robot.frame_pose(q, link)
+        world = p @ T[:3, :3].T + T[:3, 3]
+        inside = np.zeros(len(p), dtype=bool)
+        for other, mesh in robot.link_meshes.items():
+            if other == link or other not in robot.link_hulls:
+                continue
+            To = robot.frame_pose(q, other)
+            hull = Delaunay(mesh.vertices @ To[:3, :3].T + To[:3, 3])
+            inside |= hull.find_simplex(world, tol=-1e-9) >= 0
+        assert 0.05 < inside.mean() < 0.6  # links overlap at the joints
+        assert np.mean(ok == ~inside) > 0.99  # the rest: points within 1e-9 of a hull face
+        with_margin = robot.touchable(q, link, p)  # 3 mm clearance hides more
+        assert np.all(with_margin <= ok) and with_margin.sum() < ok.sum()
