@@ -30,7 +30,7 @@ thresholds (|mean| + 4σ of the calibration residual per joint, no velocity or m
 Usage::
 
     python benchmarks/bench_detection.py [--quick] [--seed N] [--json]
-        [--observer auto|emulated] [--false-alarm-s S]
+        [--observer auto|emulated] [--false-alarm-s S] [--gain K]
 """
 
 from __future__ import annotations
@@ -76,19 +76,22 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default=None,
         help="free motion for the false-alarm count [s] (default 600, quick 20)",
     )
+    p.add_argument("--gain", type=float, default=K_O, help="observer gain K_O [1/s]")
     p.add_argument("--observer", choices=("auto", "emulated"), default="auto",
                    help="auto: the momentum observer when installed")  # fmt: skip
     return p.parse_args(argv)
 
 
-def make_estimator(robot: Any, which: str) -> tuple[str, Callable[[Any], tuple[list, list]]]:
+def make_estimator(
+    robot: Any, which: str, gain: float = K_O
+) -> tuple[str, Callable[[Any], tuple[list, list]]]:
     """Return (description, recording -> (estimates, samples))."""
     if which == "auto":
         try:
             from forcesense.sensorless.inputs import JointTorqueInput
             from forcesense.sensorless.observer import MomentumObserver
 
-            obs = MomentumObserver(robot, JointTorqueInput(robot, torque_noise=0.05), gain=K_O)
+            obs = MomentumObserver(robot, JointTorqueInput(robot, torque_noise=0.05), gain=gain)
 
             def real(rec: Any) -> tuple[list, list]:
                 s = obs.run(rec)
@@ -97,7 +100,7 @@ def make_estimator(robot: Any, which: str) -> tuple[str, Callable[[Any], tuple[l
                        for t, x, g, v in rows]  # fmt: skip
                 return est, list(samples_of(rec))
 
-            return f"momentum observer (forcesense.sensorless.observer), K = {K_O:g} /s", real
+            return f"momentum observer (forcesense.sensorless.observer), K = {gain:g} /s", real
         except (ImportError, TypeError):
             pass
     rng = np.random.default_rng(12345)
@@ -105,18 +108,18 @@ def make_estimator(robot: Any, which: str) -> tuple[str, Callable[[Any], tuple[l
     def emulated(rec: Any) -> tuple[list, list]:
         states = zip(rec.q, rec.dq, rec.ddq, strict=True)
         raw = np.array([robot.inverse_dynamics(q, v, a) for q, v, a in states]) - rec.tau
-        a = np.exp(-K_O * float(rec.t[1] - rec.t[0]))
+        a = np.exp(-gain * float(rec.t[1] - rec.t[0]))
         r = lfilter([1 - a], [1, -a], raw, axis=0) + rng.normal(0.0, 0.05, raw.shape)
         est = [ExternalTorqueEstimate(float(t), x) for t, x in zip(rec.t, r, strict=True)]
         return est, list(samples_of(rec))
 
-    return f"emulated observer (low-pass K = {K_O:g} /s + 0.05 N·m white noise)", emulated
+    return f"emulated observer (low-pass K = {gain:g} /s + 0.05 N·m white noise)", emulated
 
 
 class Setup:
     """The robot, its true mismatch, sensors, controller and the estimator."""
 
-    def __init__(self, seed: int, observer: str) -> None:
+    def __init__(self, seed: int, observer: str, gain: float = K_O) -> None:
         self.robot = robot = load_robot("panda")
         rng = np.random.default_rng(seed)
         links = robot.link_names
@@ -126,7 +129,7 @@ class Setup:
         )  # fmt: skip
         self.sensors = SensorSuite(torque_noise=0.05, encoder_counts=2**18)
         self.controller = JointController(robot, mode="inverse_dynamics")
-        self.observer, self.estimate = make_estimator(robot, observer)
+        self.observer, self.estimate = make_estimator(robot, observer, gain)
 
     def run(self, duration: float, reference: Any, contacts: Any = (), seed: int = 0) -> Any:
         """Simulate; return (recording, estimates, samples)."""
@@ -295,7 +298,7 @@ def classification(setup: Setup, detectors: dict, n: int, rng: np.random.Generat
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parse_args(argv)
     wall0 = time.perf_counter()
-    setup = Setup(args.seed, args.observer)
+    setup = Setup(args.seed, args.observer, args.gain)
     rng = np.random.default_rng(args.seed)
     cal_s, fa_s = (20.0, 20.0) if args.quick else (60.0, 600.0)
     fa_s = args.false_alarm_s if args.false_alarm_s is not None else fa_s

@@ -35,6 +35,9 @@ MODULES = [
     "forcesense.sensorless.contact",
     "forcesense.sensorless.collision",
     "forcesense.sensorless.intent",
+    "forcesense.sensorless.localization",
+    "forcesense.sensorless.monitor",
+    "forcesense.sensorless",
 ]
 
 
