@@ -34,6 +34,7 @@ from forcesense.sensorless.estimator import ExternalTorqueSeries
 from forcesense.sensorless.filters import LowPass
 from forcesense.sensorless.inputs import JointTorqueInput, KnownPayload
 from forcesense.sensorless.intent import ContactClassifier
+from forcesense.sensorless.localization import ContactLocalizer, SurfaceSampling
 from forcesense.sensorless.observer import MomentumObserver
 from forcesense.sensorless.samples import ExternalTorqueEstimate, samples_of
 from forcesense.sim import JointReference, ModelMismatch, SensorSuite, simulate
@@ -138,15 +139,26 @@ def contact_truth(rec: Recording) -> dict[str, np.ndarray]:
 WINDOWS = {"push": (1.3, 2.5), "guidance": (3.9, 5.0), "impact": (5.8, 5.85)}
 
 
-def contact_forces(result: dict[str, Any], series: Any) -> dict[str, np.ndarray]:
-    """Estimated force (N, 3) at each contact's true point, from a τ_ext series [N]."""
+def contact_forces(
+    result: dict[str, Any], series: Any, onsets: dict[str, float] | None = None
+) -> dict[str, np.ndarray]:
+    """Estimated force (N, 3) at each contact's true point, from a τ_ext series [N].
+
+    With ``onsets`` (contact → the detected onset [s]), τ̂ is tared by its mean over the
+    100 ms before that onset, as the collision detector's baseline is: what the model error
+    puts into τ̂ (a few N·m, magnified by a point near the joint axes) is not the contact's.
+    """
     robot, rec = result["robot"], result["rec"]
     out = {}
     for key, (link, point) in result["where"].items():
         est = ContactWrenchEstimator(robot, link, point, "force", torque_noise=0.05)
+        tau = series.tau_ext
+        if onsets is not None and key in onsets:
+            before = (series.t >= onsets[key] - 0.1) & (series.t < onsets[key] - 0.005)
+            tau = tau - tau[before].mean(axis=0)
         f = np.full((len(rec), 3), np.nan)
         for k in range(len(rec)):
-            f[k] = est.update(rec.q[k], series.tau_ext[k]).vector[:3]
+            f[k] = est.update(rec.q[k], tau[k]).vector[:3]
         out[key] = f
     return out
 
@@ -177,8 +189,10 @@ def detect(result: dict[str, Any]) -> dict[str, Any]:
     def on_release(event: CollisionEvent) -> None:
         released[event.index] = event
 
+    localizer = ContactLocalizer(robot, SurfaceSampling.from_robot(robot),
+                                 torque_noise=thresholds.smooth_noise)  # fmt: skip
     detector = CollisionDetector(robot, thresholds, on_collision=detected.append,
-                                 on_release=on_release)  # fmt: skip
+                                 on_release=on_release, localizer=localizer)  # fmt: skip
     classifier = ContactClassifier()
     decisions: dict[int, Any] = {}
     state = None
@@ -218,9 +232,15 @@ def report(result: dict[str, Any], detection: dict[str, Any]) -> tuple[str, dict
     """The table of true versus estimated contacts, delays and classes."""
     rec = result["rec"]
     truth = contact_truth(rec)
+    onsets = {}
+    for key in WINDOWS:
+        active = np.flatnonzero(np.linalg.norm(truth[key], axis=1) > 0)
+        ev, _ = match_events(detection["events"], rec.t[active[0]], rec.t[active[-1]])
+        if ev is not None:
+            onsets[key] = ev.onset
     est_t, est_c = (
-        contact_forces(result, result["est_tau"]),
-        contact_forces(result, result["est_cur"]),
+        contact_forces(result, result["est_tau"], onsets),
+        contact_forces(result, result["est_cur"], onsets),
     )
     rows: list[dict[str, Any]] = []
     summary: dict[str, Any] = {}
@@ -276,6 +296,10 @@ def report(result: dict[str, Any], detection: dict[str, Any]) -> tuple[str, dict
         lines.append("+: the true link is among the isolation candidates (a force whose "
                      "line passes (nearly) through the next joint axes leaves them no "
                      "torque)")  # fmt: skip
+    lines.append(
+        "est: the force at the contact's point from τ̂ tared over the 100 ms before the "
+        "detected onset (impact: peak; others: mean over the contact)"
+    )
     lines.append(f"tool at the flange: {TOOL_MASS:.1f} kg declared as a known payload and "
                  f"subtracted; other detections (false alarms): {len(false)}")  # fmt: skip
     summary["false_alarms"] = len(false)
@@ -312,7 +336,13 @@ def plot(result: dict[str, Any], detection: dict[str, Any], path: Path) -> None:
         axes[0].plot(rec.t, tau_true[:, j], color=f"C{j}", lw=1.6, alpha=0.5)
         axes[0].plot(est.t, est.tau_ext[:, j], color=f"C{j}", lw=0.8, ls="--")
     axes[0].set_ylabel("τ_ext [N·m], tool removed\n(solid true, dashed est.)")
-    f_est = contact_forces(result, est)
+    onsets = {}
+    for key in WINDOWS:
+        active = np.flatnonzero(np.linalg.norm(truth[key], axis=1) > 0)
+        ev, _ = match_events(detection["events"], rec.t[active[0]], rec.t[active[-1]])
+        if ev is not None:
+            onsets[key] = ev.onset
+    f_est = contact_forces(result, est, onsets)
     for key in f_est:  # each estimate is shown while its contact is on (±50 ms)
         on = np.convolve(np.linalg.norm(truth[key], axis=1) > 0, np.ones(101), "same") > 0
         f_est[key] = np.where(on[:, None], f_est[key], np.nan)
