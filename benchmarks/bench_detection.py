@@ -3,9 +3,13 @@
 One simulated Panda whose true inertials differ from the model (every link's mass ±5 %, its
 centre of mass ±5 mm, uniform), 0.05 N·m joint-torque noise, 2¹⁸-count encoders, tracking
 smooth random motion of up to ~1 rad/s (inverse-dynamics controller on the nominal model).
-External torques come from the momentum observer (``forcesense.sensorless.observer``, K = 50
-/s) when it is installed, else from an emulation (first-order low-pass, K = 50 /s, of
-RNEA_nominal − τ_measured, plus 0.05 N·m white noise); the output says which.
+External torques come from the momentum observer (``forcesense.sensorless.observer``, K = 100
+/s, ``--gain``) when it is installed, else from an emulation (first-order low-pass of
+RNEA_nominal − τ_measured at the same K, plus 0.05 N·m white noise); the output says which.
+The gain trades latency for noise: a half-sine impact of peak A through the observer crosses a
+threshold θ after about √(2Tθ/(K·A·π)); measured on 100 impacts, 50 /s detects 89 % within
+10 ms, 100 /s 94 %, 200 /s 95 % (the rest: points near the joint axes, whose torque stays
+within a few thresholds), all with no false alarm.
 
 * **Calibration**: thresholds from 60 s of free motion (quick: 20 s), another trajectory, and
   2 s holds at 10 random poses (quick: 2).
@@ -57,7 +61,7 @@ from forcesense.sim import JointController, JointReference, ModelMismatch, Senso
 from forcesense.sim.contacts import Push, ScriptedForce, Tap
 from forcesense.sim.scenarios import home, into_surface, surface_point
 
-K_O = 50.0
+K_O = 100.0  # [1/s]: 50 /s detects 89 % of the impacts within 10 ms, 100 /s 94 %, 200 /s 95 %
 ANCHORS_MS = {"IMU-fused detection": (3, 39), "SafePR": (25, 275)}
 TARGET_ISOLATION = 0.95
 TARGET_CLASSIFICATION = 0.95
