@@ -24,7 +24,11 @@ Beside them, measured in the same run on the same samples:
   and its frame Jacobian, ``lstsq``, |r| > θ).
 
 Targets: one update of the whole chain (observer + contact wrench + detection) ≤ 15 µs median,
-replay ≥ 100,000 samples/s.
+replay ≥ 100,000 samples/s. The chain is not there: about 32–39 µs (the plain chain and
+iDynTree's are as slow), of which the dynamics-library calls are 5–9 µs (printed: Pinocchio's
+calls alone); the rest is the interpreter's cost of some 60 small numpy operations and objects
+per sample. Meeting 15 µs needs the per-sample arithmetic in compiled code (one fused kernel),
+not a further rearrangement in Python.
 
 Usage::
 
@@ -214,6 +218,25 @@ def replay(est: Any, rec: Any) -> np.ndarray:
     return np.array([est.update(t, q, v, tau) for t, q, v, tau in rows])
 
 
+def pinocchio_floor(robot: Any, frame: str, model_terms: bool, rows: list) -> Callable:
+    """Sample index → the dynamics-library calls of one chain update alone (no arithmetic)."""
+    m, d, fid = robot.model, robot.model.createData(), robot.frame_id(frame)
+    m0 = pin.Model(m)
+    m0.gravity = pin.Motion.Zero()
+    d0, z = m0.createData(), np.zeros(robot.nv)
+
+    def calls(k: int) -> None:
+        q, v = rows[k][1], rows[k][2]
+        pin.computeCoriolisMatrix(m, d, q, v)
+        pin.computeGeneralizedGravity(m, d, q)
+        pin.rnea(m0, d0, q, z, v)
+        pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        if model_terms:  # the thresholds' model-error features
+            pin.computeJointTorqueRegressor(m, d, q, v, z)
+
+    return calls
+
+
 def replay_chain(chain: PlainChain, rec: Any) -> list:
     chain.reset()
     rows = zip(rec.t.tolist(), rec.q, rec.dq, rec.tau, strict=True)
@@ -312,6 +335,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         rate[name] = best_rate(lambda c=chain: replay_chain(c, rec), n)
     if peer is None:
         us["chain_peer_idyntree"] = rate["chain_peer_idyntree"] = None
+    us["pinocchio_floor"] = per_call_us(pinocchio_floor(robot, flange, thresholds.needs_model,
+                                                        rows), n)  # fmt: skip
     out = {
         "benchmark": "estimator_speed",
         "quick": args.quick,
@@ -354,6 +379,7 @@ def _print_table(out: dict[str, Any]) -> None:
         "monitor": "whole chain: ContactMonitor.update",
         "chain_baseline": "  baseline: plain observer + lstsq + |r|>θ",
         "chain_peer_idyntree": "  peer: iDynTree observer + Jacobian + lstsq",
+        "pinocchio_floor": "  its Pinocchio calls alone (C, g, M·v, J, Y)",
     }
     for key, label in labels.items():
         u, r = us.get(key), rate.get(key)
