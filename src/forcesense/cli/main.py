@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from forcesense import __version__
-from forcesense.cli import demo, ftsensor, identify, netft, robots, simulate
+from forcesense.cli import demo, estimate, ftsensor, identify, netft, robots, simulate
 from forcesense.errors import ForcesenseError
 
 
@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     robots.register(sub)
     identify.register(sub)
     simulate.register(sub)
+    estimate.register(sub)
     demo.register(sub)
     return parser
 

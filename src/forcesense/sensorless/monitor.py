@@ -18,6 +18,7 @@ cycle as the detection.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -138,8 +139,12 @@ class ContactMonitor:
             collision = self.detector._step(t, q, dq, ddq, tau, valid)
         return MonitorState(estimate, wrench, collision)
 
-    def run(self, recording: Recording) -> MonitorLog:
+    def run(
+        self, recording: Recording, *, progress: Callable[[int, int], None] | None = None
+    ) -> MonitorLog:
         """Reset, then :meth:`update` over every sample of ``recording`` (same code path).
+
+        ``progress(done, total)`` is called about every 1 % of the samples, and at the end.
 
         Raises:
             InputError: the recording lacks the estimator's signal; what :meth:`update` raises.
@@ -159,7 +164,10 @@ class ContactMonitor:
         level = None if self.detector is None else np.zeros(n)
         events: list[CollisionEvent] = []
         has_std = False
+        every = max(n // 100, 1)
         for k, s in enumerate(samples_of(rec)):
+            if progress is not None and k % every == 0:
+                progress(k, n)
             before = None if self.detector is None else self.detector._last
             st = self.update(s)
             e = st.estimate
@@ -176,6 +184,8 @@ class ContactMonitor:
                     events.append(last)
         if self.detector is not None and self.detector._active is not None:
             events.append(self.detector._final(None))
+        if progress is not None:
+            progress(n, n)
         series = ExternalTorqueSeries(
             rec.t.copy(), tau_ext, std if has_std else None, flags[:, 0].copy(),
             flags[:, 1].copy(), flags[:, 2].copy(), self.estimator.joint_names,

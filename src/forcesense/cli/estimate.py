@@ -1,0 +1,220 @@
+"""``forcesense estimate``: the model-based estimators over recorded data, offline."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from forcesense.cli.common import add_json, emit
+from forcesense.errors import InputError
+from forcesense.recording import Recording
+
+
+def register(sub: Any) -> None:
+    """Register the subcommand on the ``forcesense`` parser."""
+    p = sub.add_parser(
+        "estimate",
+        help="estimate external torques, the tool wrench and collisions over recordings",
+        description="Replay recordings through the momentum observer, the wrench at the F/T "
+        "frame (or the end effector) and, with --calibrate, collision detection; print a "
+        "summary with the errors against the recording's references (true τ_ext of a "
+        "simulation; an F/T sensor, both tared at the start).",
+    )
+    p.add_argument(
+        "recordings",
+        type=Path,
+        nargs="+",
+        metavar="RECORDING",
+        help="forcesense recording (.npz), or a folder of CSV logs with --map",
+    )
+    p.add_argument("--robot", help="bundled robot name (default: the recording's robot)")
+    p.add_argument(
+        "--map",
+        dest="mapping",
+        help="log mapping for folders: a TOML file or a bundled mapping name",
+    )
+    p.add_argument(
+        "--drive",
+        type=Path,
+        help="drive model JSON (forcesense identify -o): estimate from currents",
+    )
+    p.add_argument(
+        "--calibrate",
+        type=Path,
+        metavar="FREE",
+        help="a contact-free recording (.npz) to calibrate collision thresholds",
+    )
+    p.add_argument("--gain", type=float, default=50.0, help="observer gain K_O [1/s] (50)")
+    p.add_argument("--frame", help="frame of the estimated wrench (default F/T frame or tool)")
+    p.add_argument(
+        "-o", "--output", type=Path, help="write the estimates: .csv (t, tau_ext_*, wrench) or .npz"
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="parallel processes for several .npz recordings (default 1)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_json(p)
+    p.set_defaults(handler=run_estimate)
+
+
+def _load(path: Path, mapping: str | None, robot_name: str | None) -> Recording:
+    if path.is_dir():
+        if mapping is None:
+            raise InputError(
+                f"{path} is a folder: pass --map MAP.toml (or a bundled mapping "
+                "name such as ur5_kkufieta) to say which file is what",
+                field="--map",
+            )
+        from forcesense.io.logs import align_streams, bundled_mapping, load_log, read_mapping_toml
+        from forcesense.robot.model import load_robot
+
+        m = read_mapping_toml(mapping) if Path(mapping).is_file() else bundled_mapping(mapping)
+        if not robot_name:
+            raise InputError("a log folder names no robot: pass --robot NAME", field="--robot")
+        robot = load_robot(robot_name, load_meshes=False)
+        streams = load_log(path, m)
+        aligned = align_streams(streams, reference=m.reference)
+        return aligned.to_recording(
+            robot.joint_names, robot=robot.name, metadata={"name": path.name}
+        )
+    return Recording.load(path)
+
+
+def _progress(name: str) -> Any:
+    width = 30
+
+    def show(done: int, total: int) -> None:
+        k = int(width * done / max(total, 1))
+        end = "\n" if done >= total else ""
+        sys.stderr.write(f"\r{name[:24]:<24} [{'#' * k}{'.' * (width - k)}] {done}/{total}{end}")
+        sys.stderr.flush()
+
+    return show
+
+
+def run_estimate(args: argparse.Namespace) -> int:
+    """``forcesense estimate``."""
+    from forcesense.replay import ReplayOptions, replay, replay_many, thresholds_from
+    from forcesense.robot.drive import DriveModel
+    from forcesense.robot.model import load_robot
+
+    opts = ReplayOptions(gain=args.gain, frame=args.frame)
+    if args.workers < 1:
+        raise InputError("--workers must be ≥ 1", field="--workers")
+    if args.output is not None and args.output.suffix not in (".csv", ".npz"):
+        raise InputError(f"-o {args.output}: use a .csv or .npz file name", field="--output")
+    if len(args.recordings) > 1 and args.output is not None:
+        raise InputError(
+            "-o writes one recording's estimates; give one RECORDING with -o", field="--output"
+        )
+    several = len(args.recordings) > 1 and all(p.suffix == ".npz" for p in args.recordings)
+    if several and args.workers > 1:
+        robot_name = args.robot or Recording.load(args.recordings[0]).robot
+        summaries = replay_many(
+            args.recordings,
+            robot_name,
+            drive=None if args.drive is None else str(args.drive),
+            free=None if args.calibrate is None else str(args.calibrate),
+            options=opts,
+            workers=args.workers,
+        )
+    else:
+        summaries = []
+        for path in args.recordings:
+            rec = _load(path, args.mapping, args.robot)
+            robot_name = args.robot or rec.robot
+            if not robot_name:
+                raise InputError(
+                    f"{path} names no robot; pass --robot NAME (see forcesense robots)",
+                    field="--robot",
+                )
+            robot = load_robot(robot_name, load_meshes=False)
+            drive = None if args.drive is None else DriveModel.load(args.drive)
+            thr = None
+            if args.calibrate is not None:
+                thr = thresholds_from(
+                    Recording.load(args.calibrate), robot, drive=drive, options=opts
+                )
+            quiet = args.quiet or args.json
+            log, summary = replay(
+                rec,
+                robot,
+                drive=drive,
+                thresholds=thr,
+                options=opts,
+                progress=None if quiet else _progress(path.name),
+                name=path.stem,
+            )
+            if args.output is not None:
+                _write(args.output, rec, log)
+            summaries.append(summary.as_dict())
+    payload: dict[str, Any] = {"recordings": summaries}
+    if args.output is not None:
+        payload["output"] = str(args.output)
+    emit(
+        args,
+        payload,
+        "\n".join(_text(s) for s in summaries)
+        + (f"\nwrote {args.output}" if args.output is not None else ""),
+    )
+    return 0
+
+
+def _write(path: Path, rec: Recording, log: Any) -> None:
+    from forcesense._atomic import atomic_write_bytes
+    from forcesense.io.table import write_table
+
+    est = log.estimates
+    cols: dict[str, Any] = {"t": est.t}
+    for j, name in enumerate(est.joint_names):
+        cols[f"tau_ext_{name}"] = est.tau_ext[:, j]
+    if log.wrench is not None:
+        for i, axis in enumerate(("fx", "fy", "fz", "mx", "my", "mz")):
+            cols[f"wrench_{axis}"] = log.wrench[:, i]
+    if log.detected is not None:
+        cols["collision"] = log.detected.astype(float)
+    if path.suffix == ".csv":
+        write_table(
+            path,
+            cols,
+            comment="forcesense estimate: τ_ext [N·m], wrench at the "
+            "frame, world axes [N, N·m] (the wrench the environment applies)",
+        )
+    elif path.suffix == ".npz":
+        import io
+
+        buf = io.BytesIO()
+        np.savez(buf, **cols)
+        atomic_write_bytes(path, buf.getvalue())
+    else:
+        raise InputError(f"-o {path}: use a .csv or .npz file name", field="--output")
+
+
+def _text(s: dict[str, Any]) -> str:
+    head = f"{s['name']}: {s['samples']} samples, {s['duration_s']:.1f} s at "
+    head += f"{s['rate_hz']:.0f} Hz, from {s['signal']}; {s['samples_per_s']:,.0f} samples/s"
+    lines = [head]
+    names = s["joint_names"]
+    lines.append("  " + "".join(f"{n[-8:]:>10}" for n in names))
+    lines.append("  " + "".join(f"{v:>10.3f}" for v in s["tau_ext_rms"]) + "  RMS τ_ext [N·m]")
+    if s["tau_ext_rmse"] is not None:
+        lines.append(
+            "  " + "".join(f"{v:>10.3f}" for v in s["tau_ext_rmse"]) + "  RMSE vs true τ_ext [N·m]"
+        )
+    if s["force_rmse"] is not None:
+        fx, fy, fz = s["force_rmse"]
+        lines.append(
+            f"  force at {s['frame']} vs F/T (tared): RMSE {fx:.3f} / {fy:.3f} / "
+            f"{fz:.3f} N, |e| {s['force_rmse_norm']:.3f} N"
+        )
+    for e in s["events"]:
+        lines.append(f"  collision at {e['detected_at']:.3f} s on {e['link']}")
+    lines.extend(f"  note: {n}" for n in s["notes"])
+    return "\n".join(lines)

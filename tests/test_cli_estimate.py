@@ -1,0 +1,81 @@
+"""``forcesense estimate`` and forcesense.replay over twin recordings with ground truth."""
+
+import json
+
+import numpy as np
+import pytest
+
+from forcesense.cli.main import main
+from forcesense.io.table import read_table
+from forcesense.recording import Recording
+from forcesense.replay import ReplayOptions, replay, thresholds_from
+from forcesense.robot import load_robot
+from forcesense.sim import JointReference, SensorSuite, simulate
+from forcesense.sim.contacts import Push, ScriptedForce
+from forcesense.sim.scenarios import home
+
+FORCE = np.array([0.0, 6.0, -8.0])  # on the tool, world axes [N]
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    robot = load_robot("panda", load_meshes=False)
+    d = tmp_path_factory.mktemp("est")
+    sensors = SensorSuite(torque_noise=0.05, ft_frame="panda_hand_tcp")
+    push = ScriptedForce("panda_hand_tcp", np.zeros(3), FORCE, Push(1.0, 1.0, 0.1))
+    rec = simulate(robot, duration=2.5, reference=JointReference.hold(home(robot)),
+                   sensors=sensors, contacts=[push], seed=4)  # fmt: skip
+    free = simulate(robot, duration=6.0, sensors=sensors, seed=5,
+                    reference=JointReference.random_smooth(robot, seed=5))  # fmt: skip
+    rec.save(d / "push.npz")
+    free.save(d / "free.npz")
+    return robot, rec, free, d
+
+
+def test_replay_matches_the_truth(files):
+    robot, rec, free, _ = files
+    thr = thresholds_from(free, robot)
+    log, s = replay(rec, robot, thresholds=thr, options=ReplayOptions(frame="panda_hand_tcp"))
+    assert s.samples == len(rec) and s.signal == "tau" and s.frame == "panda_hand_tcp"
+    assert np.all(s.tau_ext_rmse < 0.3)  # observer lag at the push's ramps + noise
+    assert s.force_rmse_norm < 1.0  # the tool force against the F/T sensor, both tared
+    assert len(s.events) == 1 and 1.0 <= s.events[0]["detected_at"] < 1.2
+    mid = (rec.t > 1.4) & (rec.t < 1.9)
+    np.testing.assert_allclose(log.wrench[mid, :3].mean(axis=0), FORCE, atol=0.3)
+
+
+def test_cli_writes_estimates_and_json(files, tmp_path, capsys):
+    robot, rec, _, d = files
+    out = tmp_path / "est.csv"
+    code = main(["estimate", str(d / "push.npz"), "--calibrate", str(d / "free.npz"),
+                 "-o", str(out), "--json"])  # fmt: skip
+    assert code == 0
+    payload = json.loads(capsys.readouterr().out)
+    (summary,) = payload["recordings"]
+    assert summary["samples"] == len(rec) and len(summary["events"]) == 1
+    table = read_table(out)
+    assert len(table["t"]) == len(rec)
+    log, _ = replay(Recording.load(d / "push.npz"), robot)
+    np.testing.assert_allclose(table["tau_ext_panda_joint2"], log.estimates.tau_ext[:, 1],
+                               rtol=1e-9, atol=1e-9)  # fmt: skip
+    assert "wrench_fz" in table and "collision" in table
+
+
+def test_several_recordings_in_parallel(files, capsys):
+    _, _, _, d = files
+    code = main(["estimate", str(d / "push.npz"), str(d / "free.npz"), "--workers", "2",
+                 "--json"])  # fmt: skip
+    assert code == 0
+    names = [s["name"] for s in json.loads(capsys.readouterr().out)["recordings"]]
+    assert names == ["push", "free"]
+
+
+def test_bad_inputs(files, tmp_path, capsys):
+    _, _, _, d = files
+    assert main(["estimate", str(tmp_path)]) == 2  # a folder without --map
+    assert "--map" in capsys.readouterr().err
+    assert main(["estimate", str(d / "push.npz"), "--robot", "ur5"]) == 2
+    assert "missing" in capsys.readouterr().err
+    assert main(["estimate", str(d / "push.npz"), "-o", str(tmp_path / "x.txt")]) == 2
+    assert ".csv or .npz" in capsys.readouterr().err
+    assert not (tmp_path / "x.txt").exists()
