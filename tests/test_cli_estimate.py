@@ -70,6 +70,19 @@ def test_several_recordings_in_parallel(files, capsys):
     assert names == ["push", "free"]
 
 
+def test_a_real_recording_end_to_end(capsys):
+    """The README's replay: the real Panda in free motion (tests/data subset), τ_ext near 0."""
+    from pathlib import Path
+
+    folder = Path(__file__).parent / "data" / "panda_freespace_cognetti"
+    assert main(["estimate", str(folder), "--map", "panda_cognetti", "--robot", "panda",
+                 "--json"]) == 0  # fmt: skip
+    (s,) = json.loads(capsys.readouterr().out)["recordings"]
+    assert s["samples"] == 1500 and s["signal"] == "tau"
+    rms = np.array(s["tau_ext_rms"])
+    assert np.all(rms < 5.0) and rms[4:].max() < 1.0  # the nominal model's error, no contact
+
+
 def test_bad_inputs(files, tmp_path, capsys):
     _, _, _, d = files
     assert main(["estimate", str(tmp_path)]) == 2  # a folder without --map

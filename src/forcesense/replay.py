@@ -160,7 +160,10 @@ def replay(
                          f"{robot.name} needs {robot.joint_names} (missing {sorted(missing)}); "
                          "pass the matching --robot", field="recording")  # fmt: skip
     rec = recording.reordered(robot.joint_names)
-    frame = opts.frame or rec.ft_frame or robot.end_effector
+    frame = opts.frame
+    if frame is None:
+        ft_known = rec.ft_frame is not None and robot.model.existFrame(rec.ft_frame)
+        frame = rec.ft_frame if ft_known else robot.end_effector
     if not frame:
         raise InputError("no frame for the wrench: the robot has no end effector and the "
                          "recording no ft_frame; pass ReplayOptions(frame=...)",

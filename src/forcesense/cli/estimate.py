@@ -13,6 +13,8 @@ from forcesense.cli.common import add_json, emit
 from forcesense.errors import InputError
 from forcesense.recording import Recording
 
+DATASETS = {"panda_cognetti": "load_panda_cognetti"}  # --map names of io.realdata readers
+
 
 def register(sub: Any) -> None:
     """Register the subcommand on the ``forcesense`` parser."""
@@ -35,7 +37,8 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--map",
         dest="mapping",
-        help="log mapping for folders: a TOML file or a bundled mapping name",
+        help="for folders: a mapping TOML file, a bundled mapping name (ur5_kkufieta) or "
+        "a bundled dataset reader (panda_cognetti)",
     )
     p.add_argument(
         "--drive",
@@ -65,6 +68,11 @@ def register(sub: Any) -> None:
 
 
 def _load(path: Path, mapping: str | None, robot_name: str | None) -> Recording:
+    if path.is_dir() and mapping in DATASETS:
+        from forcesense.io import realdata
+
+        rec: Recording = getattr(realdata, DATASETS[mapping])(path)
+        return rec
     if path.is_dir():
         if mapping is None:
             raise InputError(
@@ -202,8 +210,9 @@ def _text(s: dict[str, Any]) -> str:
     head += f"{s['rate_hz']:.0f} Hz, from {s['signal']}; {s['samples_per_s']:,.0f} samples/s"
     lines = [head]
     names = s["joint_names"]
-    lines.append("  " + "".join(f"{n[-8:]:>10}" for n in names))
-    lines.append("  " + "".join(f"{v:>10.3f}" for v in s["tau_ext_rms"]) + "  RMS τ_ext [N·m]")
+    w = min(max(len(n) for n in names), 13) + 1
+    lines.append("  " + "".join(f"{n[-(w - 1) :]:>{w}}" for n in names))
+    lines.append("  " + "".join(f"{v:>{w}.3f}" for v in s["tau_ext_rms"]) + "  RMS τ_ext [N·m]")
     if s["tau_ext_rmse"] is not None:
         lines.append(
             "  " + "".join(f"{v:>10.3f}" for v in s["tau_ext_rmse"]) + "  RMSE vs true τ_ext [N·m]"
