@@ -70,6 +70,16 @@ def test_several_recordings_in_parallel(files, capsys):
     assert names == ["push", "free"]
 
 
+def test_on_a_local_ray_instance(files):
+    pytest.importorskip("ray")
+    from forcesense.replay import replay_many
+
+    _, _, _, d = files
+    local = replay_many([d / "push.npz"], "panda", workers=1)
+    on_ray = replay_many([d / "push.npz"], "panda", ray_address="local")
+    assert on_ray[0]["tau_ext_rms"] == local[0]["tau_ext_rms"]  # same numbers, other engine
+
+
 def test_a_real_recording_end_to_end(capsys):
     """The README's replay: the real Panda in free motion (tests/data subset), τ_ext near 0."""
     from pathlib import Path

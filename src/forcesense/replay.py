@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from forcesense._validate import FloatArray, positive
-from forcesense.errors import InputError
+from forcesense.errors import InputError, MissingDependencyError
 from forcesense.recording import Recording
 from forcesense.robot.drive import DriveModel
 from forcesense.robot.model import RobotModel, load_robot
@@ -258,17 +258,51 @@ def replay_many(
     free: str | None = None,
     options: ReplayOptions | None = None,
     workers: int = 1,
+    ray_address: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Replay recordings (.npz) in parallel local processes; summaries in the paths' order.
+    """Replay recordings (.npz); their summaries (:meth:`ReplaySummary.as_dict`) in order.
+
+    Args:
+        paths: the recordings (.npz).
+        robot: the bundled robot's name.
+        drive: a drive model JSON (estimate from currents), or None.
+        free: a contact-free recording for the collision thresholds, or None.
+        options: :class:`ReplayOptions`.
+        workers: parallel local processes (without ``ray_address``).
+        ray_address: run one Ray task per recording on this cluster (``"auto"``, an address
+            such as ``"ray://head:10001"``, or ``"local"`` to start a local Ray instance); the
+            files must be readable at the same paths on the workers. Needs the ``scale``
+            extra (``pip install 'forcesense[scale]'``).
 
     Raises:
-        InputError: ``workers`` < 1; what :func:`replay` raises (the first failure).
+        InputError: ``workers`` < 1. MissingDependencyError: ``ray_address`` without Ray.
+        What :func:`replay` raises (the first failure).
     """
     if int(workers) != workers or workers < 1:
         raise InputError(f"workers must be a whole number ≥ 1, got {workers}", field="workers")
     opts = options or ReplayOptions()
-    jobs = [(str(p), robot, drive, free, opts) for p in paths]
+    jobs = [(str(Path(p).resolve()), robot, drive, free, opts) for p in paths]
+    if ray_address is not None:
+        return _on_ray(jobs, ray_address)
     if workers == 1 or len(jobs) == 1:
         return [_replay_file(j) for j in jobs]
     with ProcessPoolExecutor(max_workers=int(workers)) as pool:
         return list(pool.map(_replay_file, jobs))
+
+
+def _on_ray(jobs: list[tuple[str, str, str | None, str | None, ReplayOptions]],
+            address: str) -> list[dict[str, Any]]:  # fmt: skip
+    try:
+        import ray
+    except ImportError:
+        raise MissingDependencyError("ray", "scale") from None
+    started = not ray.is_initialized()
+    if started:
+        ray.init(address=None if address == "local" else address, include_dashboard=False,
+                 log_to_driver=False)  # fmt: skip
+    try:
+        task = ray.remote(_replay_file)
+        return list(ray.get([task.remote(j) for j in jobs]))
+    finally:
+        if started:
+            ray.shutdown()

@@ -62,6 +62,9 @@ def register(sub: Any) -> None:
         default=1,
         help="parallel processes for several .npz recordings (default 1)",
     )
+    p.add_argument("--ray", metavar="ADDRESS",
+                   help="run the .npz recordings as Ray tasks on this cluster ('auto', "
+                   "'ray://host:10001', or 'local'); needs forcesense[scale]")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_json(p)
     p.set_defaults(handler=run_estimate)
@@ -122,8 +125,12 @@ def run_estimate(args: argparse.Namespace) -> int:
         raise InputError(
             "-o writes one recording's estimates; give one RECORDING with -o", field="--output"
         )
-    several = len(args.recordings) > 1 and all(p.suffix == ".npz" for p in args.recordings)
-    if several and args.workers > 1:
+    npz = all(p.suffix == ".npz" for p in args.recordings)
+    if args.ray is not None and not npz:
+        raise InputError("--ray runs .npz recordings; convert log folders first",
+                         field="--ray")  # fmt: skip
+    several = len(args.recordings) > 1 and npz
+    if (several and args.workers > 1) or args.ray is not None:
         robot_name = args.robot or Recording.load(args.recordings[0]).robot
         summaries = replay_many(
             args.recordings,
@@ -132,6 +139,7 @@ def run_estimate(args: argparse.Namespace) -> int:
             free=None if args.calibrate is None else str(args.calibrate),
             options=opts,
             workers=args.workers,
+            ray_address=args.ray,
         )
     else:
         summaries = []
