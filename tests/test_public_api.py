@@ -38,6 +38,8 @@ MODULES = [
     "forcesense.sensorless.localization",
     "forcesense.sensorless.monitor",
     "forcesense.sensorless",
+    "forcesense.replay",
+    "forcesense.viz",
 ]
 
 

@@ -1,0 +1,20 @@
+"""Estimates on screen: a PNG report (matplotlib) and a Rerun ``.rrd`` file of what the robot felt.
+
+Both need the optional ``viz`` extra (``pip install 'forcesense[viz]'``: ``rerun-sdk`` and
+``matplotlib``); they are imported only when a function runs, and a missing one raises
+:class:`~forcesense.errors.MissingDependencyError`.
+
+* :func:`write_rrd` (:mod:`.rrd`): the robot's link meshes moving with q, true and estimated
+  force arrows at the contact points, localized contacts, and every time series on a ``time``
+  timeline [s]; open it with ``rerun FILE.rrd``.
+* :func:`write_report` (:mod:`.report`): estimated against reference signals, their errors,
+  the detected events and a summary table in one PNG; it returns the summary numbers.
+* :func:`report_summary`: the same numbers without drawing.
+
+Both write atomically: the file is written whole or not at all.
+"""
+
+from forcesense.viz.report import report_summary, write_report
+from forcesense.viz.rrd import ENTITY_PATHS, write_rrd
+
+__all__ = ["ENTITY_PATHS", "report_summary", "write_report", "write_rrd"]
