@@ -61,6 +61,24 @@ def test_cli_writes_estimates_and_json(files, tmp_path, capsys):
     assert "wrench_fz" in table and "collision" in table
 
 
+def test_rrd_and_report(files, tmp_path, capsys):
+    d = files[3]
+    rrd, png = tmp_path / "push.rrd", tmp_path / "push.png"
+    code = main(["estimate", str(d / "push.npz"), "--calibrate", str(d / "free.npz"),
+                 "--rrd", str(rrd), "--report", str(png), "--json"])  # fmt: skip
+    assert code == 0
+    (s,) = json.loads(capsys.readouterr().out)["recordings"]
+    assert s["rrd"] == str(rrd) and s["report"] == str(png)
+    import matplotlib.image as mpimg
+    import rerun as rr
+
+    img = mpimg.imread(png)
+    assert img.shape[:2] == (s["report_image"]["height"], s["report_image"]["width"])
+    paths = {str(c.entity_path) for c in rr.chunk.RrdReader(rrd).stream()}
+    assert any("tau_ext" in p for p in paths) and any(p.startswith("/world/robot") for p in paths)
+    assert main(["estimate", str(d / "push.npz"), "--report", str(tmp_path / "r.jpg")]) == 2
+
+
 def test_several_recordings_in_parallel(files, capsys):
     _, _, _, d = files
     code = main(["estimate", str(d / "push.npz"), str(d / "free.npz"), "--workers", "2",

@@ -44,7 +44,10 @@ from forcesense.sensorless.monitor import ContactMonitor, MonitorLog
 from forcesense.sensorless.observer import MomentumObserver
 from forcesense.sensorless.samples import ExternalTorqueEstimate, samples_of
 
-__all__ = ["ReplayOptions", "ReplaySummary", "replay", "replay_many", "thresholds_from"]
+__all__ = [
+    "ReplayOptions", "ReplaySummary", "force_reference_in_world", "replay", "replay_many",
+    "thresholds_from",
+]  # fmt: skip
 
 Progress = Callable[[int, int], None]
 
@@ -215,26 +218,54 @@ def _summary(rec: Recording, robot: RobotModel, log: MonitorLog, frame: str,
     )  # fmt: skip
 
 
+def force_reference_in_world(
+    recording: Recording, robot: RobotModel, log: MonitorLog, frame: str, tare_time: float = 0.2
+) -> tuple[FloatArray, np.ndarray]:
+    """The F/T reading as a reference for the log's force: (N, 3) world axes [N], (N,) usable.
+
+    Both are tared over the first ``tare_time`` [s] of valid samples in the sensor's axes (the
+    tool's weight and the sensor bias go, module docstring); the reference is then put on the
+    estimate's offset and rotated into world axes, so that ``log.wrench[:, :3] − reference``
+    is the tared error, rotated. Rows are usable where both are finite and the estimate valid.
+
+    Raises:
+        InputError: no F/T reading, no wrench in the log, the reading at another frame, or no
+            valid sample to tare on.
+    """
+    rec = recording
+    if rec.wrench is None or log.wrench is None:
+        raise InputError("the recording has no F/T reading or the log no wrench",
+                         field="wrench")  # fmt: skip
+    if rec.ft_frame != frame:
+        raise InputError(f"the F/T reading is at {rec.ft_frame}, the estimate at {frame}",
+                         field="frame")  # fmt: skip
+    R = np.stack([robot.frame_pose(q, frame)[:3, :3] for q in rec.q])  # R_world_frame
+    f_sensor = np.einsum("nji,nj->ni", R, log.wrench[:, :3])
+    ok = np.all(np.isfinite(f_sensor), axis=1) & np.asarray(log.estimates.valid)
+    ok &= np.all(np.isfinite(rec.wrench[:, :3]), axis=1)
+    if not ok.any():
+        raise InputError("no valid sample to tare on", field="tare_time")
+    t = rec.t
+    tare = ok & (t <= t[ok][0] + positive(tare_time, "tare_time", unit="s"))
+    ref_sensor = rec.wrench[:, :3] - rec.wrench[tare, :3].mean(axis=0)
+    ref_sensor = ref_sensor + f_sensor[tare].mean(axis=0)
+    return np.einsum("nij,nj->ni", R, ref_sensor), ok
+
+
 def _force_errors(rec: Recording, robot: RobotModel, log: MonitorLog, frame: str,
                   tare_time: float, notes: list[str]) -> tuple[FloatArray, float]:  # fmt: skip
     """RMSE of the force at ``frame`` in sensor axes against the F/T reading, both tared."""
-    if log.wrench is None or rec.wrench is None:  # pragma: no cover - callers check
-        raise InputError("no wrench to compare", field="wrench")
-    f_world = log.wrench[:, :3]
-    f_sensor = np.empty_like(f_world)
-    for k in range(len(rec)):
-        R = robot.frame_pose(rec.q[k], frame)[:3, :3]
-        f_sensor[k] = R.T @ f_world[k]
-    ok = np.all(np.isfinite(f_sensor), axis=1) & np.asarray(log.estimates.valid)
-    t = rec.t
-    tare = ok & (t <= t[ok][0] + positive(tare_time, "tare_time", unit="s")) if ok.any() else ok
-    if not tare.any():
-        notes.append("no valid sample to tare on: force not compared")
+    try:
+        ref_world, ok = force_reference_in_world(rec, robot, log, frame, tare_time)
+    except InputError as exc:
+        notes.append(f"force not compared: {exc}")
         return np.full(3, np.nan), float("nan")
-    est = f_sensor - f_sensor[tare].mean(axis=0)
-    ref = rec.wrench[:, :3] - rec.wrench[tare, :3].mean(axis=0)
-    e = (est - ref)[ok]
-    notes.append(f"force tared over {int(tare.sum())} samples from t = {t[tare][0]:.3f} s")
+    R = np.stack([robot.frame_pose(q, frame)[:3, :3] for q in rec.q[ok]])
+    wrench = log.wrench
+    if wrench is None:  # pragma: no cover - checked by force_reference_in_world
+        raise InputError("no wrench", field="wrench")
+    e = np.einsum("nji,nj->ni", R, wrench[ok, :3] - ref_world[ok])  # sensor axes
+    notes.append(f"force tared over the first {tare_time:g} s of valid samples")
     return np.sqrt(np.mean(e**2, axis=0)), float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
 
 

@@ -57,14 +57,29 @@ def register(sub: Any) -> None:
         "-o", "--output", type=Path, help="write the estimates: .csv (t, tau_ext_*, wrench) or .npz"
     )
     p.add_argument(
+        "--rrd",
+        type=Path,
+        metavar="FILE",
+        help="write a Rerun recording (.rrd): the robot moving, forces, all series",
+    )
+    p.add_argument(
+        "--report",
+        type=Path,
+        metavar="FILE.png",
+        help="write a PNG report: estimates against references, events, summary",
+    )
+    p.add_argument(
         "--workers",
         type=int,
         default=1,
         help="parallel processes for several .npz recordings (default 1)",
     )
-    p.add_argument("--ray", metavar="ADDRESS",
-                   help="run the .npz recordings as Ray tasks on this cluster ('auto', "
-                   "'ray://host:10001', or 'local'); needs forcesense[scale]")  # fmt: skip
+    p.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="run the .npz recordings as Ray tasks on this cluster ('auto', "
+        "'ray://host:10001', or 'local'); needs forcesense[scale]",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_json(p)
     p.set_defaults(handler=run_estimate)
@@ -121,14 +136,18 @@ def run_estimate(args: argparse.Namespace) -> int:
         raise InputError("--workers must be ≥ 1", field="--workers")
     if args.output is not None and args.output.suffix not in (".csv", ".npz"):
         raise InputError(f"-o {args.output}: use a .csv or .npz file name", field="--output")
-    if len(args.recordings) > 1 and args.output is not None:
-        raise InputError(
-            "-o writes one recording's estimates; give one RECORDING with -o", field="--output"
-        )
+    for opt in ("output", "rrd", "report"):
+        if len(args.recordings) > 1 and getattr(args, opt) is not None:
+            raise InputError(
+                f"--{opt} is for one recording; give one RECORDING with it", field=f"--{opt}"
+            )
+    if args.report is not None and args.report.suffix != ".png":
+        raise InputError(f"--report {args.report}: use a .png file name", field="--report")
+    if args.rrd is not None and args.rrd.suffix != ".rrd":
+        raise InputError(f"--rrd {args.rrd}: use a .rrd file name", field="--rrd")
     npz = all(p.suffix == ".npz" for p in args.recordings)
     if args.ray is not None and not npz:
-        raise InputError("--ray runs .npz recordings; convert log folders first",
-                         field="--ray")  # fmt: skip
+        raise InputError("--ray runs .npz recordings; convert log folders first", field="--ray")
     several = len(args.recordings) > 1 and npz
     if (several and args.workers > 1) or args.ray is not None:
         robot_name = args.robot or Recording.load(args.recordings[0]).robot
@@ -170,17 +189,53 @@ def run_estimate(args: argparse.Namespace) -> int:
             )
             if args.output is not None:
                 _write(args.output, rec, log)
-            summaries.append(summary.as_dict())
+            out = summary.as_dict()
+            if args.rrd is not None or args.report is not None:
+                out.update(_visuals(args, rec, robot_name, log, summary))
+            summaries.append(out)
     payload: dict[str, Any] = {"recordings": summaries}
+    wrote = [str(p) for p in (args.output, args.rrd, args.report) if p is not None]
     if args.output is not None:
         payload["output"] = str(args.output)
     emit(
         args,
         payload,
-        "\n".join(_text(s) for s in summaries)
-        + (f"\nwrote {args.output}" if args.output is not None else ""),
+        "\n".join(_text(s) for s in summaries) + "".join(f"\nwrote {w}" for w in wrote),
     )
     return 0
+
+
+def _visuals(args: argparse.Namespace, rec: Recording, robot_name: str, log: Any,
+             summary: Any) -> dict[str, Any]:  # fmt: skip
+    """Write the --rrd and --report files; return what to add to the summary."""
+    from forcesense.replay import force_reference_in_world
+    from forcesense.robot.model import load_robot
+    from forcesense.viz import write_report, write_rrd
+
+    out: dict[str, Any] = {}
+    robot = load_robot(robot_name)  # with its meshes
+    reference = None
+    if rec.wrench is not None and rec.ft_frame == summary.frame:
+        reference, ok = force_reference_in_world(rec, robot, log, summary.frame)
+        reference = np.where(ok[:, None], reference, np.nan)
+    if args.rrd is not None:
+        ref6 = None if reference is None else np.hstack([reference, np.full((len(rec), 3), np.nan)])
+        write_rrd(
+            args.rrd,
+            robot,
+            rec,
+            log=log,
+            wrench_point=(summary.frame, np.zeros(3)),
+            reference_wrench=ref6,
+        )
+        out["rrd"] = str(args.rrd)
+    if args.report is not None:
+        rep = write_report(
+            args.report, rec, log, reference=reference, title=f"{summary.name}: forcesense estimate"
+        )
+        out["report"] = str(args.report)
+        out["report_image"] = rep.get("image")
+    return out
 
 
 def _write(path: Path, rec: Recording, log: Any) -> None:
@@ -223,7 +278,7 @@ def _text(s: dict[str, Any]) -> str:
     lines.append("  " + "".join(f"{v:>{w}.3f}" for v in s["tau_ext_rms"]) + "  RMS τ_ext [N·m]")
     if s["tau_ext_rmse"] is not None:
         lines.append(
-            "  " + "".join(f"{v:>10.3f}" for v in s["tau_ext_rmse"]) + "  RMSE vs true τ_ext [N·m]"
+            "  " + "".join(f"{v:>{w}.3f}" for v in s["tau_ext_rmse"]) + "  RMSE vs true τ_ext [N·m]"
         )
     if s["force_rmse"] is not None:
         fx, fy, fz = s["force_rmse"]

@@ -42,6 +42,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from forcesense._atomic import file_mode
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import ForcesenseError, InputError, MissingDependencyError
 from forcesense.recording import Recording
@@ -299,6 +300,7 @@ def write_rrd(
             raise ForcesenseError(f"Rerun wrote nothing to {tmp}")
         with open(tmp, "rb") as fh:  # on disk before the rename
             os.fsync(fh.fileno())
+        os.chmod(tmp, file_mode(target))
         os.replace(tmp, target)
     except BaseException:
         try:
