@@ -344,7 +344,9 @@ def _table_rows(s: dict[str, Any], d: _Data) -> list[list[str]]:
             r = s["wrench"]["rmse_detected"]
             rows.append(["… while detected", ", ".join(f"{a}: {_fmt(v)}" for a, v in r.items())])
     line = f"{s['n_events']}"
-    if s["contacts"]:
+    if d.detected is None:
+        line = "none: no collision detector in this run"
+    elif s["contacts"]:
         line += (f" ({len(s['contacts'])} true contacts, {s['n_missed']} missed, "
                  f"{s['n_false_alarms']} false alarms; delay mean {_fmt(s['mean_delay'])} s, "
                  f"max {_fmt(s['max_delay'])} s)")  # fmt: skip
