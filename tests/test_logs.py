@@ -20,6 +20,7 @@ from forcesense.io.logs import (
     bundled_mapping,
     estimate_clock_offset,
     load_log,
+    load_recording,
     mapping_from_dict,
     read_mapping_toml,
 )
@@ -31,8 +32,9 @@ JOINTS = ("j1", "j2")
 
 
 def _mapping(**streams):
+    # the synthetic rows below step by 1 time unit: ms, so that 1 kHz is a plausible rate
     return LogMapping(
-        tuple(StreamSpec(name, **kw) for name, kw in streams.items()),
+        tuple(StreamSpec(name, **{"time_unit": "ms", **kw}) for name, kw in streams.items()),
         reference=next(iter(streams)),
         joint_names=JOINTS,
     )
@@ -102,7 +104,7 @@ required = false
         ('reference = "q"\n[streams.q]\nfile = "a"\nkind = "q"\ncolour = 1\n', "colour"),
         ('[streams.q]\nfile = "a"\nkind = "position"\n', "kind"),
         ('[streams.q]\nfile = "a"\nkind = "q"\nunit = "furlong"\n', "furlong"),
-        ('[streams.q]\nfile = "a"\nkind = "q"\ntime_column = "0"\n', "time_column"),
+        ('[streams.q]\nfile = "a"\nkind = "q"\ntime_column = 1.5\n', "time_column"),
         ('format = "other"\n[streams.q]\nfile = "a"\nkind = "q"\n', "format"),
         ('version = 9\n[streams.q]\nfile = "a"\nkind = "q"\n', "version"),
         ('reference = "x"\n[streams.q]\nfile = "a"\nkind = "q"\n', "reference"),
@@ -159,6 +161,26 @@ def test_truncated_last_line_is_dropped_and_reported(tmp_path):
     assert len(s["ft"]) == len(lines) - 1
 
 
+def test_damaged_end_of_a_real_file_is_cut_off_and_reported(tmp_path):
+    shutil.copytree(NO10, tmp_path / "m")
+    f = tmp_path / "m" / "log_force_sensor.csv"
+    lines = f.read_bytes().splitlines(keepends=True)
+    f.write_bytes(b"".join(lines[:400]) + b"\x00" * 64 + b"\n1386687255.1, 0.1\n")  # power loss
+    s = load_log(tmp_path / "m", bundled_mapping("ur5_kkufieta"))
+    assert len(s["ft"]) == 400 and s["ft"].report["truncated_at_line"] == 401
+    a = align_streams(s, reference="q")
+    assert "damaged from line 401 on" in a.report.summary()
+    assert a.report.streams["ft"].coverage < 0.9 and a.report.streams["q"].problems == []
+
+
+def test_load_recording_reads_the_real_subset_in_one_call():
+    rec = load_recording(NO10, "ur5_kkufieta")
+    assert rec.robot == "ur5" and rec.wrench is not None and rec.ft_frame == "ft_sensor"
+    ft = rec.metadata["log_report"]["streams"]["ft"]
+    assert ft["offset"] == pytest.approx(-0.00115, abs=1e-6)
+    assert ft["offset_source"] == "start-time files" and ft["rate"] == pytest.approx(208, rel=0.02)
+
+
 def test_repeats_can_be_dropped(tmp_path):
     rows = [[0, 1, 2], [1, 1, 2], [2, 1, 2], [3, 5, 6], [4, 5, 7]]
     _write(tmp_path / "q.csv", rows)
@@ -166,7 +188,7 @@ def test_repeats_can_be_dropped(tmp_path):
     drop = load_log(tmp_path, _mapping(q={"file": "q.csv", "kind": "q", "repeats": "drop"}))["q"]
     assert len(keep) == 5 and keep.report["repeated_rows"] == 2
     assert len(drop) == 3 and drop.report["dropped_repeats"] == 2
-    np.testing.assert_allclose(drop.t, [0, 3, 4])
+    np.testing.assert_allclose(drop.t, [0, 3e-3, 4e-3])
 
 
 @pytest.mark.parametrize(
@@ -175,7 +197,7 @@ def test_repeats_can_be_dropped(tmp_path):
         ([[0, 1, 2], [1, 1, 2], [0.5, 1, 2]], None, r"line 3: the time stamp goes back"),
         ([[0, 1, 2], [1, 1, 2], [1, 1, 2]], None, r"line 3: the time stamp repeats"),
         ([[0, 1, 2], [1, np.nan, 2]], None, r"line 2, column 1: 'nan'"),
-        ([[0, 1, 2], [1, 1, 2]], "2, 1, 2, 3, 4\n3, x, 4\n", r"line 3: not 3 numbers"),
+        ([[0, 1, 2], [1, 1, 2]], "2, 1, 2, 3, 4\n3, x, 4\n4, 1, 2\n", r"line 3: not 3 fields"),
     ],
 )
 def test_bad_files_raise_recording_errors(tmp_path, rows, cut, match):
@@ -223,7 +245,8 @@ def test_align_interpolates_and_reports_gaps(tmp_path):
     _write(tmp_path / "q.csv", np.column_stack([t, t, 2 * t]))
     tf = np.r_[np.arange(0.004, 0.5, 0.005), np.arange(0.7, 0.9, 0.005)]  # a gap, an early end
     _write(tmp_path / "ft.csv", np.column_stack([tf, *(k * tf for k in range(1, 7))]))
-    m = _mapping(q={"file": "q.csv", "kind": "q"}, ft={"file": "ft.csv", "kind": "wrench"})
+    m = _mapping(q={"file": "q.csv", "kind": "q", "time_unit": "s"},
+                 ft={"file": "ft.csv", "kind": "wrench", "time_unit": "s"})  # fmt: skip
     a = align_streams(load_log(tmp_path, m), reference="q")
     ok = a.valid["ft"]
     np.testing.assert_allclose(a.values["ft"][ok, 2], 3 * t[ok], atol=1e-5)
