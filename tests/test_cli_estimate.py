@@ -111,9 +111,26 @@ def test_a_real_recording_end_to_end(capsys):
     assert np.all(rms < 5.0) and rms[4:].max() < 1.0  # the nominal model's error, no contact
 
 
+def test_a_libfranka_csv_log_through_a_bundled_mapping(files, tmp_path, capsys):
+    """The same push written as franka::logToCSV: the same estimates within CSV precision."""
+    from test_log_presets import _write_logtocsv
+
+    robot, rec = files[:2]
+    _write_logtocsv(tmp_path / "log.csv", rec)
+    assert main(["estimate", str(tmp_path / "log.csv"), "--map", "franka_logtocsv",
+                 "--json"]) == 0  # fmt: skip
+    (s,) = json.loads(capsys.readouterr().out)["recordings"]
+    _, direct = replay(rec, robot)
+    assert s["samples"] == len(rec) and s["signal"] == "tau"
+    np.testing.assert_allclose(s["tau_ext_rms"], direct.tau_ext_rms, rtol=0.02, atol=0.01)
+
+
 def test_bad_inputs(files, tmp_path, capsys):
     _, _, _, d = files
     assert main(["estimate", str(tmp_path)]) == 2  # a folder without --map
+    assert "--map" in capsys.readouterr().err
+    (tmp_path / "log.csv").write_text("a,b\n1,2\n")
+    assert main(["estimate", str(tmp_path / "log.csv")]) == 2  # a CSV without --map
     assert "--map" in capsys.readouterr().err
     assert main(["estimate", str(d / "push.npz"), "--robot", "ur5"]) == 2
     assert "missing" in capsys.readouterr().err

@@ -86,29 +86,22 @@ def register(sub: Any) -> None:
 
 
 def _load(path: Path, mapping: str | None, robot_name: str | None) -> Recording:
+    """A recording from a .npz, or from a log (folder or file) through ``--map``."""
     if path.is_dir() and mapping in DATASETS:
         from forcesense.io import realdata
 
         rec: Recording = getattr(realdata, DATASETS[mapping])(path)
         return rec
-    if path.is_dir():
-        if mapping is None:
-            raise InputError(
-                f"{path} is a folder: pass --map MAP.toml (or a bundled mapping "
-                "name such as ur5_kkufieta) to say which file is what",
-                field="--map",
-            )
-        from forcesense.io.logs import align_streams, bundled_mapping, load_log, read_mapping_toml
-        from forcesense.robot.model import load_robot
+    if mapping is not None:
+        from forcesense.io.logs import load_recording
 
-        m = read_mapping_toml(mapping) if Path(mapping).is_file() else bundled_mapping(mapping)
-        if not robot_name:
-            raise InputError("a log folder names no robot: pass --robot NAME", field="--robot")
-        robot = load_robot(robot_name, load_meshes=False)
-        streams = load_log(path, m)
-        aligned = align_streams(streams, reference=m.reference)
-        return aligned.to_recording(
-            robot.joint_names, robot=robot.name, metadata={"name": path.name}
+        return load_recording(path, mapping, robot=robot_name, metadata={"name": path.stem})
+    if path.is_dir() or path.suffix != ".npz":
+        raise InputError(
+            f"{path} is not a forcesense recording (.npz): pass --map MAP.toml, a bundled "
+            "mapping (ur_rtde, franka_logtocsv, franka_rostopic, franka_generic, kuka_fri, "
+            "ur5_kkufieta) or a dataset reader (panda_cognetti) to say what it holds",
+            field="--map",
         )
     return Recording.load(path)
 
