@@ -53,7 +53,7 @@ def test_cli_writes_estimates_and_json(files, tmp_path, capsys):
     payload = json.loads(capsys.readouterr().out)
     (summary,) = payload["recordings"]
     assert summary["samples"] == len(rec) and len(summary["events"]) == 1
-    table = read_table(out)
+    table = read_table(out, allow_nan=True)
     assert len(table["t"]) == len(rec)
     log, _ = replay(Recording.load(d / "push.npz"), robot)
     np.testing.assert_allclose(table["tau_ext_panda_joint2"], log.estimates.tau_ext[:, 1],
@@ -125,6 +125,30 @@ def test_a_libfranka_csv_log_through_a_bundled_mapping(files, tmp_path, capsys):
     np.testing.assert_allclose(s["tau_ext_rms"], direct.tau_ext_rms, rtol=0.02, atol=0.01)
 
 
+def test_a_real_ros_bag_in_and_the_estimates_out_as_a_bag(tmp_path, capsys):
+    """The UR3 bag cut (tests/data) in, the estimates out as MCAP, read back with rosbags."""
+    from pathlib import Path
+
+    from rosbags.highlevel import AnyReader
+
+    data = Path(__file__).parent / "data" / "ur3_bags_aspectum"
+    out = tmp_path / "est.mcap"
+    csv = tmp_path / "est.csv"
+    args = ["estimate", str(data / "id1_cut.bag"), "--map", str(data / "ur3_aspectum.toml")]
+    assert main([*args, "-o", str(out), "--json"]) == 0
+    (s,) = json.loads(capsys.readouterr().out)["recordings"]
+    assert s["samples"] == 700 and s["joint_names"][0] == "shoulder_pan_joint"
+    assert main([*args, "-o", str(csv), "--json"]) == 0
+    capsys.readouterr()
+    table = read_table(csv, allow_nan=True)
+    with AnyReader([out]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/forcesense/tau_ext"]
+        msgs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
+    assert len(msgs) == 700 and list(msgs[0].name) == s["joint_names"]
+    effort = np.array([m.effort for m in msgs])
+    np.testing.assert_allclose(effort[:, 2], table["tau_ext_elbow_joint"], rtol=1e-9, atol=1e-9)
+
+
 def test_bad_inputs(files, tmp_path, capsys):
     _, _, _, d = files
     assert main(["estimate", str(tmp_path)]) == 2  # a folder without --map
@@ -135,5 +159,5 @@ def test_bad_inputs(files, tmp_path, capsys):
     assert main(["estimate", str(d / "push.npz"), "--robot", "ur5"]) == 2
     assert "missing" in capsys.readouterr().err
     assert main(["estimate", str(d / "push.npz"), "-o", str(tmp_path / "x.txt")]) == 2
-    assert ".csv or .npz" in capsys.readouterr().err
+    assert "ending in .csv" in capsys.readouterr().err
     assert not (tmp_path / "x.txt").exists()

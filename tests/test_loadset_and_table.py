@@ -74,3 +74,18 @@ def test_table_round_trip_and_errors(tmp_path):
     with pytest.raises(ShapeError):
         write_table(tmp_path / "bad.csv", {"a": [1, 2], "b": [1]})
     assert not (tmp_path / "bad.csv").exists()
+
+
+def test_read_table_allows_nan_only_when_asked(tmp_path):
+    from forcesense.errors import NonFiniteError
+    from forcesense.io.table import read_table
+
+    p = tmp_path / "t.csv"
+    p.write_text("a,b\n1,nan\n2,3\n")
+    with pytest.raises(NonFiniteError, match="line 2"):
+        read_table(p)
+    got = read_table(p, allow_nan=True)
+    assert np.isnan(got["b"][0]) and got["b"][1] == 3.0
+    p.write_text("a,b\n1,inf\n")
+    with pytest.raises(NonFiniteError):
+        read_table(p, allow_nan=True)

@@ -13,6 +13,7 @@ from forcesense.cli.common import add_json, emit
 from forcesense.errors import InputError
 from forcesense.recording import Recording
 
+OUTPUTS = (".csv", ".npz", ".bag", ".mcap", ".db3")  # -o formats (the last three: ROS bags)
 DATASETS = {"panda_cognetti": "load_panda_cognetti"}  # --map names of io.realdata readers
 
 
@@ -31,7 +32,8 @@ def register(sub: Any) -> None:
         type=Path,
         nargs="+",
         metavar="RECORDING",
-        help="forcesense recording (.npz), or a folder of CSV logs with --map",
+        help="forcesense recording (.npz), a ROS bag (.bag, .mcap, .db3 or a ROS 2 bag folder; "
+        "--map: a bag mapping TOML), or a CSV log (file or folder) with --map",
     )
     p.add_argument("--robot", help="bundled robot name (default: the recording's robot)")
     p.add_argument(
@@ -54,7 +56,11 @@ def register(sub: Any) -> None:
     p.add_argument("--gain", type=float, default=50.0, help="observer gain K_O [1/s] (50)")
     p.add_argument("--frame", help="frame of the estimated wrench (default F/T frame or tool)")
     p.add_argument(
-        "-o", "--output", type=Path, help="write the estimates: .csv (t, tau_ext_*, wrench) or .npz"
+        "-o",
+        "--output",
+        type=Path,
+        help="write the estimates: .csv (t, tau_ext_*, wrench), .npz, "
+        "or a ROS bag (.bag, .mcap, .db3: JointState τ_ext, WrenchStamped)",
     )
     p.add_argument(
         "--rrd",
@@ -92,6 +98,12 @@ def _load(path: Path, mapping: str | None, robot_name: str | None) -> Recording:
 
         rec: Recording = getattr(realdata, DATASETS[mapping])(path)
         return rec
+    if _is_bag(path):
+        from forcesense.io.bags import read_bag
+        from forcesense.robot.model import load_robot
+
+        robot = None if robot_name is None else load_robot(robot_name, load_meshes=False)
+        return read_bag(path, mapping, robot=robot)
     if mapping is not None:
         from forcesense.io.logs import load_recording
 
@@ -104,6 +116,13 @@ def _load(path: Path, mapping: str | None, robot_name: str | None) -> Recording:
             field="--map",
         )
     return Recording.load(path)
+
+
+def _is_bag(path: Path) -> bool:
+    """A ROS bag: a .bag/.mcap/.db3 file, or a ROS 2 bag folder (with metadata.yaml)."""
+    if path.suffix.lower() in (".bag", ".mcap", ".db3"):
+        return True
+    return path.is_dir() and (path / "metadata.yaml").is_file()
 
 
 def _progress(name: str) -> Any:
@@ -127,8 +146,10 @@ def run_estimate(args: argparse.Namespace) -> int:
     opts = ReplayOptions(gain=args.gain, frame=args.frame)
     if args.workers < 1:
         raise InputError("--workers must be ≥ 1", field="--workers")
-    if args.output is not None and args.output.suffix not in (".csv", ".npz"):
-        raise InputError(f"-o {args.output}: use a .csv or .npz file name", field="--output")
+    if args.output is not None and args.output.suffix not in OUTPUTS:
+        raise InputError(
+            f"-o {args.output}: use a file name ending in {', '.join(OUTPUTS)}", field="--output"
+        )
     for opt in ("output", "rrd", "report"):
         if len(args.recordings) > 1 and getattr(args, opt) is not None:
             raise InputError(
@@ -244,7 +265,21 @@ def _write(path: Path, rec: Recording, log: Any) -> None:
             cols[f"wrench_{axis}"] = log.wrench[:, i]
     if log.detected is not None:
         cols["collision"] = log.detected.astype(float)
-    if path.suffix == ".csv":
+    if path.suffix in (".bag", ".mcap", ".db3"):
+        from forcesense.io.bag_write import time_origin_ns, write_estimates
+
+        frame = "world"  # the monitor's wrench: world axes at its point
+        write_estimates(
+            path,
+            est.t,
+            tau_ext=est.tau_ext,
+            joint_names=est.joint_names,
+            wrench=log.wrench,
+            frame=frame,
+            time_origin_ns=time_origin_ns(rec),
+            overwrite=True,
+        )
+    elif path.suffix == ".csv":
         write_table(
             path,
             cols,
@@ -258,7 +293,9 @@ def _write(path: Path, rec: Recording, log: Any) -> None:
         np.savez(buf, **cols)
         atomic_write_bytes(path, buf.getvalue())
     else:
-        raise InputError(f"-o {path}: use a .csv or .npz file name", field="--output")
+        raise InputError(
+            f"-o {path}: use a file name ending in {', '.join(OUTPUTS)}", field="--output"
+        )
 
 
 def _text(s: dict[str, Any]) -> str:
@@ -266,7 +303,7 @@ def _text(s: dict[str, Any]) -> str:
     head += f"{s['rate_hz']:.0f} Hz, from {s['signal']}; {s['samples_per_s']:,.0f} samples/s"
     lines = [head]
     names = s["joint_names"]
-    w = min(max(len(n) for n in names), 13) + 1
+    w = min(max(len(n) for n in names), 20) + 1
     lines.append("  " + "".join(f"{n[-(w - 1) :]:>{w}}" for n in names))
     lines.append("  " + "".join(f"{v:>{w}.3f}" for v in s["tau_ext_rms"]) + "  RMS τ_ext [N·m]")
     if s["tau_ext_rmse"] is not None:

@@ -20,16 +20,17 @@ from forcesense._validate import FloatArray
 from forcesense.errors import InputError, NonFiniteError, ShapeError
 
 
-def read_table(path: str | os.PathLike[str]) -> dict[str, FloatArray]:
+def read_table(path: str | os.PathLike[str], *, allow_nan: bool = False) -> dict[str, FloatArray]:
     """Read a CSV file with a header row into ``{column: values}``.
 
     Lines starting with ``#`` are comments. Columns are separated by commas (or semicolons,
-    tabs: the dialect is sniffed from the header).
+    tabs: the dialect is sniffed from the header). ``allow_nan`` accepts ``nan`` cells (what
+    ``forcesense estimate`` writes for components the joints cannot see); Inf is refused.
 
     Raises:
         InputError: unreadable file, no header, duplicate or empty column names, ragged rows,
             non-numeric cells.
-        NonFiniteError: NaN or Inf cells.
+        NonFiniteError: NaN (unless allowed) or Inf cells.
     """
     p = Path(path)
     try:
@@ -68,8 +69,9 @@ def read_table(path: str | os.PathLike[str]) -> dict[str, FloatArray]:
                     f"{p}, line {line_no}, column {header[c]!r}: {cell!r} is not a number",
                     field=header[c],
                 ) from None
-    if not np.all(np.isfinite(data)):
-        r, c = np.argwhere(~np.isfinite(data))[0]
+    bad = np.isinf(data) if allow_nan else ~np.isfinite(data)
+    if bad.any():
+        r, c = np.argwhere(bad)[0]
         raise NonFiniteError(
             f"{p}, line {lines[r + 1][0]}, column {header[c]!r}: NaN/Inf value; remove or "
             "interpolate the sample",
