@@ -9,6 +9,11 @@ into a temporary folder with ``forcesense.io.bag_write.write_bag``. Then it is r
 2. ``forcesense``: ``forcesense.io.bags.read_bag(path, robot joint order)`` → a
    ``Recording`` (the bulk numpy decoder, time selection, alignment, validation).
 
+3. ``replay``: the model-based estimator over what was read (``ContactMonitor``: momentum
+   observer and the wrench at the flange on the Panda model; on the first 60 s at most), so
+   that reading and estimating rates can be compared: the replay is limited by the
+   estimator, not by the bag.
+
 Each run reports its wall time, messages per second and the factor versus real time
 (recorded duration / reading time). The target: one hour of 1 kHz joint states read in under
 36 s, i.e. at least 100× real time (scaled: ``N / 1000 / 100`` seconds for N messages). The
@@ -106,6 +111,26 @@ def _figures(wall: float, n: int) -> dict[str, float]:
     }
 
 
+def replay_rate(rec: Any) -> float:
+    """Wall time [s] of the observer + flange wrench over ``rec`` (Panda model)."""
+    from forcesense.robot import load_robot
+    from forcesense.sensorless import (
+        ContactMonitor,
+        ContactWrenchEstimator,
+        JointTorqueInput,
+        MomentumObserver,
+    )
+
+    robot = load_robot("panda", load_meshes=False)
+    mon = ContactMonitor(
+        MomentumObserver(robot, JointTorqueInput(robot, torque_noise=0.05)),
+        contact=ContactWrenchEstimator(robot, "panda_link8", np.zeros(3), "force"),
+    )
+    t0 = time.perf_counter()
+    mon.run(rec)
+    return time.perf_counter() - t0
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parse_args(argv)
     n = args.messages or (20_000 if args.quick else 3_600_000)
@@ -120,6 +145,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         made.update(bytes=path.stat().st_size, messages=n)
         fs_wall, rec = read_forcesense(path)
         runs = {"forcesense": {**_figures(fs_wall, n), "samples": len(rec)}}
+        m = min(n, 60_000)
+        rep_wall = replay_rate(rec.slice(0, m))
+        runs["replay"] = {**_figures(rep_wall, m), "samples": m}
         diff = None
         if not args.skip_baseline:
             base_wall, base = read_baseline(path)
@@ -151,6 +179,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             else 0.0
         ),
         "all_samples_read": fs["samples"] == n,
+        "io_limited": runs["replay"]["messages_per_s"] > fs["messages_per_s"],
     }
     if diff is not None:
         out["max_abs_difference"] = diff
@@ -172,6 +201,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             f"{'MET' if out['meets_target'] else 'MISSED'}; forcesense / baseline speed-up "
             f"{out['speedup_vs_baseline']:.1f}x; max |difference| {out.get('max_abs_difference')}"
         )
+        limit = "the bag" if out["io_limited"] else "the estimator"
+        print(f"replay with estimation is limited by {limit}: reading "
+              f"{fs['messages_per_s']:,.0f} samples/s, estimating "
+              f"{runs['replay']['messages_per_s']:,.0f} samples/s")  # fmt: skip
     return out
 
 
