@@ -19,7 +19,7 @@ yet valid); time stamps must be finite and strictly increasing.
 
 Messages are serialized in bulk: one message is serialized by rosbags, and the numbers of all
 others are written into copies of its bytes with numpy (the layout from
-:mod:`forcesense.io.bags`), which gives the same bytes as serializing each message.
+:mod:`forcesense.io.bag_decode`), which gives the same bytes as serializing each message.
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ from numpy.typing import ArrayLike
 
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError, ShapeError
-from forcesense.io.bags import JOINT_STATE, WRENCH_STAMPED, _layout, _rosbags, typestore
+from forcesense.io.bag_decode import _layout
+from forcesense.io.bag_types import JOINT_STATE, WRENCH_STAMPED, _rosbags, typestore
 from forcesense.recording import Recording, check_timestamps
 
 __all__ = [
