@@ -53,6 +53,7 @@ def test_cli_writes_estimates_and_json(files, tmp_path, capsys):
     payload = json.loads(capsys.readouterr().out)
     (summary,) = payload["recordings"]
     assert summary["samples"] == len(rec) and len(summary["events"]) == 1
+    assert summary["events"][0]["point_in_world"] is not None  # localized on the link meshes
     table = read_table(out, allow_nan=True)
     assert len(table["t"]) == len(rec)
     log, _ = replay(Recording.load(d / "push.npz"), robot)

@@ -64,6 +64,8 @@ class ReplayOptions:
             else the robot's end effector).
         tare_time: the interval [s] from the start over which estimate and F/T reading are
             tared for the comparison.
+        localize: with collision detection and a robot loaded with its meshes, localize each
+            collision on the link surfaces (``sensorless.localization``) for its isolation.
     """
 
     gain: float = 50.0
@@ -72,6 +74,7 @@ class ReplayOptions:
     current_noise: float = 0.01
     frame: str | None = None
     tare_time: float = 0.2
+    localize: bool = True
 
 
 @dataclass(frozen=True)
@@ -175,7 +178,15 @@ def replay(
                            velocity_cutoff=opts.velocity_cutoff)  # fmt: skip
     contact = ContactWrenchEstimator(robot, frame, np.zeros(3), "wrench",
                                      torque_noise=opts.torque_noise)  # fmt: skip
-    detector = None if thresholds is None else CollisionDetector(robot, thresholds)
+    detector = None
+    if thresholds is not None:
+        localizer = None
+        if opts.localize and robot.geometry is not None and thresholds.smooth_noise is not None:
+            from forcesense.sensorless.localization import ContactLocalizer, SurfaceSampling
+
+            localizer = ContactLocalizer(robot, SurfaceSampling.from_robot(robot),
+                                         torque_noise=thresholds.smooth_noise)  # fmt: skip
+        detector = CollisionDetector(robot, thresholds, localizer=localizer)
     monitor = ContactMonitor(obs, contact=contact, detector=detector)
     t0 = time.perf_counter()
     log = monitor.run(rec, progress=progress)
@@ -205,7 +216,9 @@ def _summary(rec: Recording, robot: RobotModel, log: MonitorLog, frame: str,
                      "not compared")  # fmt: skip
     events = tuple(
         {"onset": e.onset, "detected_at": e.detected_at, "released_at": e.released_at,
-         "link": e.isolation.link, "candidates": list(e.isolation.candidates)}
+         "link": e.isolation.link, "candidates": list(e.isolation.candidates),
+         "point_in_world": None if e.isolation.localization is None
+         else e.isolation.localization.point_in_world.tolist()}
         for e in log.events
     )  # fmt: skip
     n = len(rec)
@@ -271,7 +284,7 @@ def _force_errors(rec: Recording, robot: RobotModel, log: MonitorLog, frame: str
 
 def _replay_file(args: tuple[str, str, str | None, str | None, ReplayOptions]) -> dict[str, Any]:
     path, robot_name, drive_path, free_path, opts = args
-    robot = load_robot(robot_name, load_meshes=False)
+    robot = load_robot(robot_name, load_meshes=free_path is not None and opts.localize)
     drive = None if drive_path is None else DriveModel.load(drive_path)
     thr = None
     if free_path is not None:

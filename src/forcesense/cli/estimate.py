@@ -184,7 +184,9 @@ def run_estimate(args: argparse.Namespace) -> int:
                     f"{path} names no robot; pass --robot NAME (see forcesense robots)",
                     field="--robot",
                 )
-            robot = load_robot(robot_name, load_meshes=False)
+            # meshes: to localize collisions (with --calibrate) and to draw the robot (--rrd)
+            meshes = args.calibrate is not None or args.rrd is not None
+            robot = load_robot(robot_name, load_meshes=meshes)
             drive = None if args.drive is None else DriveModel.load(args.drive)
             thr = None
             if args.calibrate is not None:
