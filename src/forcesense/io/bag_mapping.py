@@ -16,15 +16,19 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 from forcesense.errors import InputError
+from forcesense.io._toml import choice as _choice
+from forcesense.io._toml import is_number as _is_number
+from forcesense.io._toml import read_toml
+from forcesense.io._toml import toml_key as _toml_key
+from forcesense.io._toml import toml_value as _toml_value
 from forcesense.io.bag_types import _normalize_type
-from forcesense.io.logs import StreamSpec, _choice, _toml_key, _toml_value
+from forcesense.io.logs import StreamSpec
 
 __all__ = [
     "FORMAT",
@@ -356,10 +360,6 @@ def _bad(where: str, key: str, want: str, got: Any) -> InputError:
     return InputError(f"{where} {key} must be {want}, got {got!r}", field=key)
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
 def read_bag_mapping_toml(path: str | os.PathLike[str]) -> BagMapping:
     """Read a bag mapping from a TOML file (format: see :mod:`forcesense.io.bags`).
 
@@ -367,10 +367,5 @@ def read_bag_mapping_toml(path: str | os.PathLike[str]) -> BagMapping:
         InputError: unreadable file, invalid TOML, or an invalid mapping (names the key).
     """
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read the mapping: {exc.strerror}", field=str(p)) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: not valid TOML: {exc}", field=str(p)) from None
+    data = read_toml(p)
     return bag_mapping_from_dict(data, source=str(p))

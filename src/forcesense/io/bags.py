@@ -112,9 +112,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from forcesense.errors import InputError
+from forcesense.io._toml import choice as _choice
+from forcesense.io._toml import is_int as _is_int
 from forcesense.io.bag_decode import _decode_block, _layout  # noqa: F401 - importable from here
 from forcesense.io.bag_errors import (
     BagCorruptError,
@@ -149,7 +149,7 @@ from forcesense.io.bag_types import (
     _rosbags,  # noqa: F401
     typestore,
 )
-from forcesense.io.logs import AlignedLog, LogStream, _choice, align_streams
+from forcesense.io.logs import AlignedLog, LogStream, align_streams
 from forcesense.recording import Recording
 
 if TYPE_CHECKING:
@@ -358,10 +358,6 @@ def load_bag(
         with ExitStack() as stack:
             src = _open_source(p, store, stack, scan=str(exc))
             return _load(p, src, mapping, robot, joint_names, time, time_origin, strict)
-
-
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int | np.integer) and not isinstance(v, bool)
 
 
 def _load(

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from importlib.resources import files as _resource_files
 from pathlib import Path
@@ -19,6 +19,12 @@ import numpy as np
 
 from forcesense._validate import FloatArray
 from forcesense.errors import InputError, ShapeError, UnitError
+from forcesense.io._toml import choice as _choice
+from forcesense.io._toml import is_int as _is_int
+from forcesense.io._toml import is_number as _is_number
+from forcesense.io._toml import read_toml
+from forcesense.io._toml import toml_key as _toml_key
+from forcesense.io._toml import toml_value as _toml_value
 from forcesense.units import angle_factor, force_factor, torque_factor
 
 __all__ = [
@@ -335,11 +341,6 @@ class StreamSpec:
         return self.unit or "SI"
 
 
-def _choice(value: Any, allowed: Sequence[str], what: str) -> None:
-    if value not in allowed:
-        raise InputError(f"{what} must be one of {', '.join(allowed)}; got {value!r}", field=what)
-
-
 @dataclass(frozen=True)
 class LogMapping:
     """Which file and columns of a log are which signal (see :mod:`forcesense.io.logs`).
@@ -458,28 +459,6 @@ class LogMapping:
             lines += ["", f"[streams.{_toml_key(name)}]"]
             lines += [f"{k} = {_toml_value(v)}" for k, v in s.items()]
         return "\n".join(lines) + "\n"
-
-
-def _toml_key(key: str) -> str:
-    ok = key and all(c.isalnum() or c in "-_" for c in key)
-    return key if ok else _toml_value(key)
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            raise InputError(f"cannot write {v} to TOML", field="mapping")
-        return repr(v) if math.isfinite(v) else ("inf" if v > 0 else "-inf")
-    if isinstance(v, str):
-        esc = v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
-        return '"' + esc.replace("\t", "\\t") + '"'
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise InputError(f"cannot write a {type(v).__name__} to TOML", field="mapping")
 
 
 _TOP_KEYS = {
@@ -607,14 +586,6 @@ def _spec_from(name: str, kw: dict[str, Any]) -> StreamSpec:
     return StreamSpec(name=name, **kw)
 
 
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
 def read_mapping_toml(path: str | os.PathLike[str]) -> LogMapping:
     """Read a log mapping from a TOML file (format: see :mod:`forcesense.io.logs`).
 
@@ -622,12 +593,7 @@ def read_mapping_toml(path: str | os.PathLike[str]) -> LogMapping:
         InputError: unreadable file, invalid TOML, or an invalid mapping (names the key).
     """
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read the mapping: {exc.strerror}", field=str(p)) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: not valid TOML: {exc}", field=str(p)) from None
+    data = read_toml(p)
     return mapping_from_dict(data, source=str(p))
 
 

@@ -123,9 +123,6 @@ from forcesense.io.log_mapping import (
     VERSION,
     LogMapping,
     StreamSpec,
-    _choice,  # noqa: F401 - used by forcesense.io.bags
-    _toml_key,  # noqa: F401
-    _toml_value,  # noqa: F401
     bundled_mapping,
     bundled_mappings,
     mapping_from_dict,
