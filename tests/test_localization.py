@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
+from benchutil import check_finite, run_quick
 from forcesense.errors import ForcesenseError, InputError, NonFiniteError, ShapeError
 from forcesense.robot import load_robot
 from forcesense.sensorless.localization import (
@@ -15,6 +16,7 @@ from forcesense.sensorless.localization import (
 from forcesense.sensorless.observability import point_mesh_distance
 from forcesense.sensorless.samples import ExternalTorqueEstimate
 from forcesense.sim.scenarios import home, into_surface, surface_point
+from forcesense.spatial import make_transform, transform_wrench
 
 DISTAL = [f"panda_link{i}" for i in range(4, 8)]
 SIGMA = 0.05  # torque noise [N·m]
@@ -274,3 +276,106 @@ def test_touchable_points_agree_with_a_delaunay_inside_test():
         assert np.mean(ok == ~inside) > 0.99  # the rest: points within 1e-9 of a hull face
         with_margin = robot.touchable(q, link, p)  # 3 mm clearance hides more
         assert np.all(with_margin <= ok) and with_margin.sum() < ok.sum()
+
+
+# ------------------------------------------------------------------------------ base F/T
+ARM = [f"panda_link{i}" for i in range(1, 8)]
+BASE_NOISE = (0.1, 0.01)  # [N], [N·m]
+
+
+@pytest.fixture(scope="module")
+def arm_sampling(panda):
+    return SurfaceSampling.from_robot(panda, ARM, spacing=0.01)
+
+
+def base_case(robot, rng, link, force, torque_noise, base_noise):
+    """A random contact, its τ = J_pᵀ·f and the base F/T wrench [f; c × f] (world origin)."""
+    q = robot.random_configuration(rng)
+    p_link, p_world, n_world = surface_point(robot, link, q, rng)
+    f = into_surface(n_world, force, rng)
+    tau = robot.point_jacobian(q, link, p_link)[:3].T @ f + rng.normal(0.0, torque_noise, 7)
+    sd = np.repeat(base_noise, 3)
+    wrench = np.r_[f, np.cross(p_world, f)] + rng.normal(0.0, 1.0, 6) * sd
+    return q, p_world, f, tau, wrench
+
+
+def test_a_base_ft_sensor_localizes_contacts_on_links_2_to_4(panda, arm_sampling):
+    """Issue 7's setting: 10 N, torque noise 0.02 N·m, base F/T 0.1 N / 0.01 N·m."""
+    loc = ContactLocalizer(panda, arm_sampling, torque_noise=0.02)
+    rng = np.random.default_rng(11)
+    hits, errors, flagged = [], [], []
+    for k in range(24):
+        link = f"panda_link{2 + k % 3}"
+        q, p_world, _, tau, wrench = base_case(panda, rng, link, 10.0, 0.02, BASE_NOISE)
+        res = loc.localize(q, tau, base_wrench=wrench, base_noise=BASE_NOISE)
+        hits.append(res.link == link)
+        errors.append(np.linalg.norm(res.point_in_world - p_world))
+        flagged.append(res.ambiguous)
+    assert np.mean(hits) >= 0.95
+    assert np.median(errors) <= 0.01 and np.percentile(errors, 90) <= 0.03  # [m]
+    assert np.mean(flagged) <= 0.1
+
+
+def test_without_a_base_sensor_links_1_to_3_are_reported_ambiguous(panda, arm_sampling):
+    loc = ContactLocalizer(panda, arm_sampling, torque_noise=0.02)
+    rng = np.random.default_rng(12)
+    flagged, flagged_with_base = [], []
+    for k in range(12):
+        link = f"panda_link{1 + k % 3}"
+        q, _, _, tau, wrench = base_case(panda, rng, link, 10.0, 0.02, BASE_NOISE)
+        flagged.append(loc.localize(q, tau).ambiguous)
+        flagged_with_base.append(loc.localize(q, tau, base_wrench=wrench).ambiguous)
+    assert np.mean(flagged) >= 0.9
+    assert np.mean(flagged_with_base) <= 0.1
+
+
+def test_base_equations_follow_the_wrench_conventions(panda, arm_sampling):
+    """The base wrench is transform_wrench of [f; 0] at the contact; χ² counts its 6 rows."""
+    rng = np.random.default_rng(13)
+    q, p_world, f, tau, _ = base_case(panda, rng, "panda_link3", 10.0, 0.0, BASE_NOISE)
+    wrench = transform_wrench(make_transform(np.eye(3), p_world), np.r_[f, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(wrench, np.r_[f, np.cross(p_world, f)], atol=1e-12)
+    res = localize_contact(panda, q, tau, sampling=arm_sampling, torque_noise=0.02,
+                           base_wrench=wrench, base_noise=(0.1, 0.01))  # fmt: skip
+    assert res.link == "panda_link3" and not res.ambiguous
+    assert np.linalg.norm(res.point_in_world - p_world) < 1e-3
+    np.testing.assert_allclose(res.force_in_world, f, atol=0.05)
+    # the residual covers the torques and the base wrench, each whitened by its noise
+    sd = np.array([0.1] * 3 + [0.01] * 3)
+    c, fw = res.point_in_world, res.force_in_world
+    J = panda.point_jacobian(q, res.link, res.point_in_link)
+    e = np.r_[(tau - J[:3].T @ fw) / 0.02, (wrench - np.r_[fw, np.cross(c, fw)]) / sd]
+    assert res.chi2 == pytest.approx(float(e @ e), rel=1e-6, abs=1e-9)
+    assert all(fit.n_parameters == 5 for fit in res.fits.values())
+    # six stds work like the pair
+    six = localize_contact(panda, q, tau, sampling=arm_sampling, torque_noise=0.02,
+                           base_wrench=wrench, base_noise=sd)  # fmt: skip
+    np.testing.assert_allclose(six.point_in_world, res.point_in_world)
+    # a wrong sign (the wrench the robot applies to the sensor) fits badly, not confidently
+    bad = localize_contact(panda, q, tau, sampling=arm_sampling, torque_noise=0.02,
+                           base_wrench=-wrench)  # fmt: skip
+    assert bad.chi2 > 100 * max(res.chi2, 1.0)
+
+
+def test_bad_base_wrench_inputs_raise(panda, sampling):
+    q, tau = home(panda), np.zeros(panda.nv)
+    loc = ContactLocalizer(panda, sampling, torque_noise=SIGMA)
+    with pytest.raises(ShapeError, match="base_wrench"):
+        loc.localize(q, tau, base_wrench=np.zeros(3))
+    with pytest.raises(NonFiniteError):
+        loc.localize(q, tau, base_wrench=np.full(6, np.nan))
+    with pytest.raises(InputError, match="base_noise"):
+        loc.localize(q, tau, base_wrench=np.zeros(6), base_noise=(0.1, 0.0))
+    with pytest.raises(InputError, match="base_noise"):
+        loc.localize(q, tau, base_wrench=np.zeros(6), base_noise=(0.1, 0.01, 0.1))
+
+
+def test_localization_benchmark_quick():
+    out = run_quick("bench_localization.py")
+    check_finite(out)
+    for key in ("torques", "base_ft"):
+        r = out[key]
+        assert r["contacts"] == 3 * (3 if key == "torques" else 6)
+        assert 0.0 <= r["correct_link"] <= 1.0 and r["median_cm"] >= 0.0
+        assert r["cold_start_ms"]["median"] > 0.0 and r["baseline_ms"]["median"] > 0.0
+    assert out["base_ft"]["correct_link"] >= 0.9

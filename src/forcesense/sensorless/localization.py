@@ -60,6 +60,17 @@ as a low ``link_probability``, a small ``margin`` or a large ``point_spread``
 (:attr:`ContactLocalization.ambiguous`): the answer is then one of several near-equal fits,
 and the caller should report the ambiguity rather than act on the point. Accuracy scales
 with |f|/σ_τ: a 5 mm error at 20 N is a 0.1 N·m moment.
+
+**Base F/T sensor** (``localize(..., base_wrench=...)``). A 6-axis sensor under the base
+measures, once compensated for the robot's own gravity and dynamics, the contact's wrench at
+the base origin, world axes: W_base = [f; c × f] = [[I, 0], [S(o), I]]·[f; r × f] with c = o + r
+the contact point (``docs/conventions.md``: the wrench the environment applies to the robot).
+Its six equations, whitened by the sensor noise (D = diag(1/σ)), are stacked under the
+torques' (B and τ_w get nv + 6 rows) and enter the same batched fit, cone, refinement and
+link choice unchanged: the full wrench, so the line of action and the force along it, is
+seen whatever the link, p = 5 for every link, and links 1–4 localize as well as the distal
+ones (the surface still picks the entry point on the line). χ² then counts both sets of
+residuals.
 """
 
 from __future__ import annotations
@@ -82,6 +93,7 @@ from forcesense.sensorless.contact import _noise
 from forcesense.sensorless.samples import ExternalTorqueEstimate
 
 __all__ = [
+    "DEFAULT_BASE_NOISE",
     "DEFAULT_CLEARANCE",
     "DEFAULT_SPACING",
     "ContactLocalization",
@@ -94,6 +106,7 @@ __all__ = [
 
 DEFAULT_SPACING = 0.01
 DEFAULT_CLEARANCE = 0.003
+DEFAULT_BASE_NOISE = (0.1, 0.01)  # std of a base F/T sensor's (force [N], moment [N·m])
 _CONE_EDGES = 8  # generators of the polyhedral friction cone
 _SPREAD_CHI2 = 6.0  # χ² margin of the samples that "fit about as well" (95 % for 2 dof)
 _LM_ITERATIONS = 5
@@ -331,8 +344,9 @@ class LinkFit:
 
     Attributes:
         link: the link.
-        chi2: weighted residual χ² = |L·(τ_ext − J_pᵀ·f)|² at the best point [-]; inf when
-            every sample of the link is occluded.
+        chi2: weighted residual χ² = |L·(τ_ext − J_pᵀ·f)|² at the best point [-] (plus
+            |D·(W_base − [f; c × f])|² with a base wrench); inf when every sample of the
+            link is occluded.
         point_in_link, point_in_world: the contact point [m].
         normal_in_world: outward unit normal there [-].
         force_in_world: the force the environment applies there [N].
@@ -341,7 +355,7 @@ class LinkFit:
         refined: True when the continuous refinement improved on the best sample.
         n_parameters: parameters of a point contact the torques fit on this link, p =
             min(5, rank J_link): 5 (force and a point on the surface) for a link moved by 5
-            or more joints, fewer before [-].
+            or more joints, fewer before; 5 for every link with a base wrench [-].
     """
 
     link: str
@@ -369,8 +383,9 @@ class ContactLocalization:
         point_in_link, point_in_world: the contact point [m] (link frame, world).
         normal_in_world: outward unit surface normal at the point [-].
         force_in_world: the force the environment applies to the robot there [N].
-        chi2: its weighted residual χ² [-] (from noise alone: about nv − p on average).
-        rms_residual: RMS over the joints of τ_ext − J_pᵀ·f [N·m].
+        chi2: its weighted residual χ² [-] (from noise alone: about nv − p on average; with
+            a base wrench its six whitened residuals are included: about nv + 6 − p).
+        rms_residual: RMS over the joints of τ_ext − J_pᵀ·f [N·m] (the torques only).
         residual_by_link: each candidate link's best χ² [-].
         link_probability: each candidate link's Akaike weight, exp(−score/2) normalized over
             the candidates (score = χ² + 2·p, :attr:`LinkFit.score`) [-].
@@ -421,6 +436,21 @@ class ContactLocalization:
 
 
 # ------------------------------------------------------------------------------ maths
+def _base_equations(wrench: ArrayLike, noise: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """(D (6,), D·W_base) for a base F/T wrench and its std (2 or 6 values)."""
+    w = as_float_array(wrench, "base_wrench", shape=(6,))
+    sd = as_float_array(noise, "base_noise", ndim=1)
+    if sd.shape == (2,):
+        sd = np.repeat(sd, 3)
+    if sd.shape != (6,) or np.any(sd <= 0):
+        raise InputError(
+            f"base_noise must be (σ_f, σ_m) or six stds [N, N·m], all > 0, got {sd}",
+            field="base_noise",
+        )
+    D = 1.0 / sd
+    return D, D * w
+
+
 @dataclass(frozen=True, eq=False)
 class _LinkProblem:
     """Whitened data of one link at one configuration (see the module docstring)."""
@@ -445,9 +475,22 @@ _KM = np.array(_SYM)
 
 
 def _link_problems(names: list[str], J0: FloatArray, L: FloatArray, tw: FloatArray,
-                   R: FloatArray, o: FloatArray) -> list[_LinkProblem]:  # fmt: skip
-    """The links' problems from their (n, 6, nv) Jacobians and (n, 3, 3), (n, 3) poses."""
+                   R: FloatArray, o: FloatArray, base: tuple[FloatArray, FloatArray] | None = None,
+                   ) -> list[_LinkProblem]:  # fmt: skip
+    """The links' problems from their (n, 6, nv) Jacobians and (n, 3, 3), (n, 3) poses.
+
+    ``base`` = (D (6,), D·W_base): the whitening of a base F/T wrench and the whitened wrench;
+    its six equations W_base = [f; (o + r) × f] = [[I, 0], [S(o), I]]·[f; r × f] are stacked
+    under the torques' (the rows of B and τ_w grow from nv to nv + 6).
+    """
     B = np.matmul(L, J0.transpose(0, 2, 1))  # (n, nv, 6)
+    if base is not None:
+        D, wb = base
+        G = np.zeros((len(names), 6, 6))
+        G[:, :3, :3] = G[:, 3:, 3:] = np.eye(3)
+        G[:, 3:, :3] = _cross(o[:, None, :], np.eye(3)[None]).transpose(0, 2, 1)  # S(o)
+        B = np.concatenate([B, D[None, :, None] * G], axis=1)  # (n, nv + 6, 6)
+        tw = np.concatenate([tw, wb])
     Bv, Bw = B[:, :, :3], B[:, :, 3:]
     X = np.matmul(Bw[:, None], _SKEW_E)  # (n, 3, nv, 3): M(r) = B_v + Σ_k r_k·X_k
     A0 = np.matmul(Bv.transpose(0, 2, 1), Bv)[(slice(None), *_IU)]
@@ -460,7 +503,7 @@ def _link_problems(names: list[str], J0: FloatArray, L: FloatArray, tw: FloatArr
     b0 = np.einsum("nvi,v->ni", Bv, tw)
     b1 = np.einsum("nkvl,v->nkl", X, tw)
     trace = np.einsum("nvi,nvi->n", B, B)
-    sv = np.linalg.svd(J0, compute_uv=False)
+    sv = np.linalg.svd(B, compute_uv=False)
     rank = np.sum(sv > 1e-9 * np.maximum(sv[:, :1], 1e-300), axis=1)
     return [
         _LinkProblem(name, J0[k], min(5, int(rank[k])), B[k], tw, R[k], o[k], A0[k], A1[k],
@@ -772,7 +815,8 @@ class ContactLocalizer:
 
     def localize(
         self, q: ArrayLike, tau_ext: ArrayLike | ExternalTorqueEstimate, *,
-        links: Iterable[str] | None = None,
+        links: Iterable[str] | None = None, base_wrench: ArrayLike | None = None,
+        base_noise: ArrayLike = DEFAULT_BASE_NOISE,
     ) -> ContactLocalization:  # fmt: skip
         """Localize the contact from one configuration and its external torques.
 
@@ -782,10 +826,20 @@ class ContactLocalizer:
                 (its ``std``, when present, replaces the configured noise; ``t`` and
                 ``valid`` are passed on).
             links: candidate links for this call (default: the localizer's).
+            base_wrench: (6,) [f; m] [N, N·m] from a 6-axis F/T sensor under the robot's
+                base, already compensated for the robot's own gravity and dynamics: the
+                external wrench the environment applies to the robot, world axes, the moment
+                about the base (world) origin (``docs/conventions.md``; a sensor in another
+                frame: :func:`forcesense.spatial.transform_wrench` first). Its six equations
+                W_base = [f; c × f] (c the contact point, world) are stacked, whitened by
+                ``base_noise``, under the torques' in the same fit: every link becomes
+                localizable, links 1–4 included (module docstring). None: torques alone.
+            base_noise: std of ``base_wrench``: (σ_f [N], σ_m [N·m]) or six stds [N, N·m],
+                all > 0 (used only with ``base_wrench``).
 
         Raises:
-            ShapeError, NonFiniteError: bad q, τ_ext or noise. InputError: no torque noise,
-                bad links.
+            ShapeError, NonFiniteError: bad q, τ_ext, noise or base wrench. InputError: no
+                torque noise, bad links, bad base noise.
         """
         nv = self.robot.nv
         t, valid, L = None, True, self._L
@@ -809,7 +863,8 @@ class ContactLocalizer:
         J0 = np.stack([pin.getFrameJacobian(model, data, i, pin.LOCAL_WORLD_ALIGNED) for i in ids])
         R = np.stack([data.oMf[i].rotation for i in ids])
         o = np.stack([data.oMf[i].translation for i in ids])
-        probs = _link_problems(list(names), J0, L, L @ tau, R, o)
+        base = None if base_wrench is None else _base_equations(base_wrench, base_noise)
+        probs = _link_problems(list(names), J0, L, L @ tau, R, o, base)
         return self._result(probs, self._fit(probs), tau, t, valid)
 
     # -------------------------------------------------------------------------- internals
@@ -1010,6 +1065,8 @@ def localize_contact(
     friction: float = 0.5,
     candidates: int = 3,
     clearance: float | None = DEFAULT_CLEARANCE,
+    base_wrench: ArrayLike | None = None,
+    base_noise: ArrayLike = DEFAULT_BASE_NOISE,
 ) -> ContactLocalization:
     """Localize a single point contact on the robot's surface from τ_ext (module docstring).
 
@@ -1029,12 +1086,16 @@ def localize_contact(
         candidates: samples per link refined continuously.
         clearance: distance [m] a candidate point keeps outside every other link's convex
             hull (:class:`ContactLocalizer`); None: no test.
+        base_wrench: (6,) compensated external wrench [N, N·m] from a base F/T sensor, world
+            axes, moment about the base origin (:meth:`ContactLocalizer.localize`); None:
+            torques alone.
+        base_noise: its std, (σ_f [N], σ_m [N·m]) or six values.
 
     Raises:
-        ShapeError, NonFiniteError: bad q, τ_ext or noise. InputError: bad links, friction,
-            sampling or candidates, or no noise.
+        ShapeError, NonFiniteError: bad q, τ_ext, noise or base wrench. InputError: bad
+            links, friction, sampling, candidates or base noise, or no noise.
     """
     return ContactLocalizer(
         robot, sampling, links=links, torque_noise=torque_noise, friction=friction,
         candidates=candidates, clearance=clearance,
-    ).localize(q, tau_ext)  # fmt: skip
+    ).localize(q, tau_ext, base_wrench=base_wrench, base_noise=base_noise)  # fmt: skip
