@@ -37,6 +37,8 @@ MODULES = [
     "forcesense.sensorless.intent",
     "forcesense.sensorless.localization",
     "forcesense.sensorless.monitor",
+    "forcesense.sensorless.tracking",
+    "forcesense.sensorless.gestures",
     "forcesense.sensorless",
     "forcesense.replay",
     "forcesense.viz",

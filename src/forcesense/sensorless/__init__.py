@@ -26,6 +26,12 @@ from forcesense.sensorless.contact import (
     end_effector_wrench,
     estimate_contact_wrench,
 )
+from forcesense.sensorless.gestures import (
+    ButtonPanel,
+    StrokeClassifier,
+    StrokeRecorder,
+    VirtualButton,
+)
 from forcesense.sensorless.inputs import JointTorqueInput, KnownPayload
 from forcesense.sensorless.intent import ContactClassifier
 from forcesense.sensorless.localization import (
@@ -38,8 +44,10 @@ from forcesense.sensorless.monitor import ContactMonitor, MonitorLog, MonitorSta
 from forcesense.sensorless.observer import MomentumObserver
 from forcesense.sensorless.residual import InverseDynamicsResidual
 from forcesense.sensorless.samples import ExternalTorqueEstimate, JointSample, samples_of
+from forcesense.sensorless.tracking import ContactTracker, TrackState
 
 __all__ = [
+    "ButtonPanel",
     "CollisionDetector",
     "CollisionEvent",
     "CollisionThresholds",
@@ -47,6 +55,7 @@ __all__ = [
     "ContactLocalization",
     "ContactLocalizer",
     "ContactMonitor",
+    "ContactTracker",
     "ContactWrenchEstimate",
     "ContactWrenchEstimator",
     "ExternalTorqueEstimate",
@@ -57,7 +66,11 @@ __all__ = [
     "MomentumObserver",
     "MonitorLog",
     "MonitorState",
+    "StrokeClassifier",
+    "StrokeRecorder",
     "SurfaceSampling",
+    "TrackState",
+    "VirtualButton",
     "calibrate_thresholds",
     "contact_jacobian",
     "end_effector_wrench",
