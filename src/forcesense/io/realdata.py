@@ -16,7 +16,11 @@
   torques [N·m] (7 values per sample, joint order) and ``exciting_traj_time.txt`` [s] (one
   value per sample; 7 identical values per sample are accepted too).
 
-Both return joint columns named as the bundled robots (``load_robot("ur5")``,
+* :func:`load_panda_pad`: a 12 × 14 cm pad on a Franka Emika Panda's flange over an ATI Gamma
+  F/T sensor, logged at 80 Hz by GitHub user rayangdn (github.com/rayangdn/virtual_tactile_pad,
+  Apache-2.0), into a :class:`PandaPadRecording` (τ_ext, Jacobian, ATI wrench, contact points).
+
+The first two return joint columns named as the bundled robots (``load_robot("ur5")``,
 ``load_robot("panda")``), and record their sources, row counts and dropped lines in
 ``Recording.metadata``. Units are SI already; nothing is converted.
 """
@@ -24,6 +28,7 @@ Both return joint columns named as the bundled robots (``load_robot("ur5")``,
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +37,14 @@ import numpy as np
 from forcesense._validate import FloatArray
 from forcesense.recording import Recording, RecordingError, check_timestamps
 
-__all__ = ["PANDA_JOINTS", "UR5_JOINTS", "load_panda_cognetti", "load_ur5_kkufieta"]
+__all__ = [
+    "PANDA_JOINTS",
+    "UR5_JOINTS",
+    "PandaPadRecording",
+    "load_panda_cognetti",
+    "load_panda_pad",
+    "load_ur5_kkufieta",
+]
 
 UR5_JOINTS = (
     "shoulder_pan_joint",
@@ -242,4 +254,141 @@ def load_panda_cognetti(folder: str | os.PathLike[str]) -> Recording:
         tau=arrays["torques"][:n],
         robot="panda",
         metadata=meta,
+    )
+
+
+# ------------------------------------------------------------------------------ Panda pad
+def _xyz(prefix: str) -> list[str]:
+    return [f"{prefix}_{a}" for a in "xyz"]
+
+
+_PAD_ATI_POINT = _xyz("ft")
+_PAD_ATI_WRENCH = _xyz("ft_wrench_force") + _xyz("ft_wrench_torque")
+_PAD_PANDA_POINT = _xyz("panda")
+_PAD_PANDA_WRENCH = _xyz("panda_wrench_force") + _xyz("panda_wrench_torque")
+_PAD_RAW_POINT = _xyz("raw_contact")
+_PAD_TAU = [f"tau_ext_{i}" for i in range(7)]
+_PAD_JAC = [f"jacobian_{i}_{j}" for i in range(6) for j in range(7)]
+_PAD_REQUIRED = ["timestamp", *_PAD_ATI_POINT, *_PAD_ATI_WRENCH, *_PAD_TAU, *_PAD_JAC]
+
+
+@dataclass(frozen=True)
+class PandaPadRecording:
+    """One CSV of the rayangdn tactile-pad dataset (see :func:`load_panda_pad`).
+
+    ``N`` samples at about 80 Hz (the logger writes the latest message of each topic every
+    12.5 ms, so columns from different topics may be one or two messages apart). Frames: the
+    *sensor frame* is pinocchio's frame ``ati_net_gamma`` (the ATI sensor on the flange); the
+    *pad frame* has its origin at the pad's front-left corner, z = 0 on the pad's surface, the
+    pad covering 0 ≤ x ≤ 0.12 m, 0 ≤ y ≤ 0.14 m. The original software maps sensor-frame
+    vectors to "pad axes" by ``T`` = (x, y, z) → (x, z, −y) (for forces and torques alike),
+    puts the sensor at (0.06, 0.142, −0.008) m in those axes and mirrors x (x → 0.12 − x)
+    to get pad coordinates (``config.yaml``, ``ft_process_node.py``, ``panda_process_node.py``).
+
+    Attributes:
+        t: time stamps [s] (ROS time, Unix epoch), (N,).
+        tau_ext: libfranka's ``tau_ext_hat_filtered`` [N·m], (N, 7), joint order 1…7
+            (the pad's 0.7 kg is the configured end-effector load, so it is compensated).
+        jacobian: pinocchio frame Jacobian of ``ati_net_gamma`` in its LOCAL frame, (N, 6, 7),
+            rows linear [m/rad] then angular [rad/rad]; so W = pinv(Jᵀ)·τ_ext is the wrench at
+            the sensor's origin in the sensor frame.
+        ati_wrench: the ATI wrench after the original software's static tare, in pad axes at
+            the sensor's origin, (N, 6): force [N], torque [N·m].
+        ati_contact: the contact point the original software computed from the ATI wrench
+            (plane ∩ line of action), pad frame [m], (N, 3); (0, 0, 0) where |f| < 0.5 N.
+        panda_wrench: the original software's τ_ext wrench, T·pinv(Jᵀ)·τ_ext, then corrected
+            by a learned residual network (in some versions), pad axes [N, N·m], (N, 6), or
+            None where the file has no Panda columns.
+        panda_contact: the contact point from ``panda_wrench`` [m], (N, 3), or None.
+        raw_contact: the contact point from the uncorrected T·pinv(Jᵀ)·τ_ext [m], (N, 3), or
+            None.
+        metadata: source file, row count, license.
+    """
+
+    t: FloatArray
+    tau_ext: FloatArray
+    jacobian: FloatArray
+    ati_wrench: FloatArray
+    ati_contact: FloatArray
+    panda_wrench: FloatArray | None = None
+    panda_contact: FloatArray | None = None
+    raw_contact: FloatArray | None = None
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+def load_panda_pad(path: str | os.PathLike[str]) -> PandaPadRecording:
+    """Load one CSV (``data_pos_*.csv``) of the rayangdn tactile-pad dataset.
+
+    The file has a header row; the columns read are ``timestamp``, ``ft_x…z``,
+    ``ft_wrench_force_*``, ``ft_wrench_torque_*``, ``tau_ext_0…6``, ``jacobian_i_j``
+    (row-major 6 × 7) and, when present, ``panda_*``, ``panda_wrench_*``, ``raw_contact_*``.
+    Units are SI already; nothing is converted. See :class:`PandaPadRecording`.
+
+    Raises:
+        RecordingError: unreadable file, a required column missing (its name in ``field``),
+            non-numeric or non-finite values, ragged rows, bad time stamps.
+    """
+    p = Path(path)
+    lines, truncated = _read_lines(p)
+    if not lines:
+        raise RecordingError(f"{p} is empty", field=str(p))
+    header = [h.strip() for h in lines[0].split(",")]
+    missing = [c for c in _PAD_REQUIRED if c not in header]
+    if missing:
+        raise RecordingError(
+            f"{p.name} lacks the column(s) {', '.join(missing[:6])}"
+            + (f" and {len(missing) - 6} more" if len(missing) > 6 else "")
+            + " (a tactile-pad file with ATI and Panda columns, such as data_pos_1.csv, "
+            "is needed)",
+            field=missing[0],
+        )
+    body = lines[1:-1] if truncated else lines[1:]
+    try:
+        rows = [[float(x) for x in ln.split(",")] for ln in body]
+    except ValueError as exc:
+        raise RecordingError(f"{p}: a non-numeric value ({exc})", field=str(p)) from None
+    if not rows:
+        raise RecordingError(f"{p} holds no data rows", field=str(p))
+    bad = [k + 2 for k, r in enumerate(rows) if len(r) != len(header)]
+    if bad:
+        raise RecordingError(
+            f"{p}: line {bad[0]} has not {len(header)} values ({len(bad)} such lines)",
+            field=str(p),
+        )
+    arr = np.array(rows)
+    col = {name: k for k, name in enumerate(header)}
+
+    def take(names: list[str]) -> FloatArray:
+        out = arr[:, [col[n] for n in names]]
+        if not np.all(np.isfinite(out)):
+            k = int(np.flatnonzero(~np.all(np.isfinite(out), axis=1))[0])
+            raise RecordingError(f"{p}: NaN/Inf in line {k + 2}", field=names[0])
+        return out
+
+    def optional(names: list[str]) -> FloatArray | None:
+        return arr[:, [col[n] for n in names]] if all(n in col for n in names) else None
+
+    t = arr[:, col["timestamp"]]
+    check_timestamps(t, name=f"timestamp column of {p.name}")
+    tau, jac = take(_PAD_TAU), take(_PAD_JAC)
+    ati_w, ati_c = take(_PAD_ATI_WRENCH), take(_PAD_ATI_POINT)
+    return PandaPadRecording(
+        t=t,
+        tau_ext=tau,
+        jacobian=jac.reshape(-1, 6, 7),
+        ati_wrench=ati_w,
+        ati_contact=ati_c,
+        panda_wrench=optional(_PAD_PANDA_WRENCH),
+        panda_contact=optional(_PAD_PANDA_POINT),
+        raw_contact=optional(_PAD_RAW_POINT),
+        metadata={
+            "source": "rayangdn/virtual_tactile_pad",
+            "license": "Apache-2.0",
+            "file": p.name,
+            "rows": len(t),
+            "truncated_last_line": truncated,
+        },
     )
