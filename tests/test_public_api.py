@@ -39,6 +39,7 @@ MODULES = [
     "forcesense.sensorless.monitor",
     "forcesense.sensorless.tracking",
     "forcesense.sensorless.gestures",
+    "forcesense.sensorless.multicontact",
     "forcesense.sensorless",
     "forcesense.replay",
     "forcesense.viz",
