@@ -43,6 +43,7 @@ MODULES = [
     "forcesense.sensorless",
     "forcesense.replay",
     "forcesense.viz",
+    "forcesense.viz.touch",
 ]
 
 

@@ -10,11 +10,14 @@ Both need the optional ``viz`` extra (``pip install 'forcesense[viz]'``: ``rerun
 * :func:`write_report` (:mod:`.report`): estimated against reference signals, their errors,
   the detected events and a summary table in one PNG; it returns the summary numbers.
 * :func:`report_summary`: the same numbers without drawing.
+* :func:`write_touch_png` (:mod:`.touch`): a link's mesh with true and estimated contact
+  points and a reconstructed stroke.
 
 Both write atomically: the file is written whole or not at all.
 """
 
 from forcesense.viz.report import report_summary, write_report
 from forcesense.viz.rrd import ENTITY_PATHS, write_rrd
+from forcesense.viz.touch import write_touch_png
 
-__all__ = ["ENTITY_PATHS", "report_summary", "write_report", "write_rrd"]
+__all__ = ["ENTITY_PATHS", "report_summary", "write_report", "write_rrd", "write_touch_png"]
