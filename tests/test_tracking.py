@@ -244,3 +244,25 @@ def test_bad_inputs_raise_clear_errors(panda, sampling):
         ContactTracker(panda, object(), torque_noise=SIGMA)  # type: ignore[arg-type]
     tracker = ContactTracker(panda, sampling, torque_noise=SIGMA, links="panda_link6")
     assert tracker.links == ("panda_link6",)
+
+
+def test_settle_factor_relocalizes_once_when_the_force_has_grown(panda):
+    """With settle_factor, one more cold start once |L·τ|² has grown that much since onset."""
+    from forcesense.sensorless.localization import SurfaceSampling
+    from forcesense.sensorless.tracking import ContactTracker
+    from forcesense.sim.scenarios import home, into_surface, surface_point
+
+    rng = np.random.default_rng(3)
+    q = home(panda)
+    link = "panda_link7"
+    p, _, n = surface_point(panda, link, q, rng)
+    f = into_surface(n, 1.0, rng)
+    J = panda.point_jacobian(q, link, p)[:3]
+    sampling = SurfaceSampling.from_robot(panda, ["panda_link6", link])
+    tracker = ContactTracker(panda, sampling, torque_noise=0.02, settle_factor=4.0, seed=0)
+    relocalized = []
+    for k in range(40):  # the force ramps from 1 N to 10 N
+        scale = min(1.0 + k * 0.5, 10.0)
+        st = tracker.update(q, J.T @ (scale * f) + rng.normal(0, 0.02, panda.nv))
+        relocalized.append(st.relocalized)
+    assert relocalized[0] and sum(relocalized) == 2  # the onset, then once when settled

@@ -212,6 +212,13 @@ class ContactTracker:
             at most ``onset_chi2``) [-].
         refit_chi2: best-particle χ² above which a fresh localization re-seeds half of the
             particles (default: 60) [-].
+        settle_factor: a contact is first seen while its force still rises (the cold start
+            then fits a weak, poorly determined torque): once |L·τ_ext|² has grown this many
+            times since the onset, one more localization re-seeds half of the particles
+            (None, the default: never). On the Panda's link 5 (five joints: the point is
+            barely determined) a factor of 4 lifts short presses recognized by a
+            ``ButtonPanel`` from 88 to 96 % but lets a stroke jump to another near-equal fit
+            (strokes recognized 64 → 50 %, ``benchmarks/bench_touch.py``) [-].
         seed: an int or a ``np.random.Generator`` (the only source of randomness).
         localizer: the cold-start localizer (default: a :class:`ContactLocalizer` with the
             same robot, sampling, links, noise and friction).
@@ -225,6 +232,7 @@ class ContactTracker:
         links: Iterable[str] | None = None, n_particles: int = 100, diffusion: float = 0.004,
         friction: float = 0.5, reseed_fraction: float = 0.05, onset_chi2: float | None = None,
         release_chi2: float | None = None, refit_chi2: float = 60.0,
+        settle_factor: float | None = None,
         seed: int | np.random.Generator | None = 0, localizer: ContactLocalizer | None = None,
     ) -> None:  # fmt: skip
         if not isinstance(sampling, SurfaceSampling):
@@ -257,6 +265,8 @@ class ContactTracker:
                 release_chi2, "release_chi2", 0.0, self.onset_chi2, lo_open=True
             )
         self.refit_chi2 = _number(refit_chi2, "refit_chi2", 0.0, 1e12, lo_open=True)
+        self.settle_factor = None if settle_factor is None else _number(
+            settle_factor, "settle_factor", 1.0, 1e6, lo_open=True)  # fmt: skip
         if seed is None or (isinstance(seed, int | np.integer) and not isinstance(seed, bool)):
             self._rng = np.random.default_rng(seed)
         elif isinstance(seed, np.random.Generator):
@@ -316,6 +326,7 @@ class ContactTracker:
     def reset(self) -> None:
         """Forget the contact: the next update starts from "no contact"."""
         self._contact = False
+        self._settle_energy = math.inf  # re-localize once the energy exceeds this
         self._last_link: str | None = None
         self._plink = np.zeros(0, dtype=np.int64)  # (P,) link index
         self._p = np.zeros((0, 3))  # (P, 3) points, link frame
@@ -357,10 +368,15 @@ class ContactTracker:
         if event == "onset":
             self._seed(self._localize(qq, tau), self.n_particles)
             relocalized = True
+            factor = self.settle_factor
+            self._settle_energy = math.inf if factor is None else factor * energy
         else:
             self._move()
         chi2, f = self._evaluate(B, R, tw)
-        if float(np.min(chi2)) > self.refit_chi2 and not relocalized:
+        settling = energy > self._settle_energy
+        if settling:
+            self._settle_energy = math.inf  # once per contact
+        if (settling or float(np.min(chi2)) > self.refit_chi2) and not relocalized:
             n_new = self.n_particles // 2
             keep = np.argsort(chi2)[: self.n_particles - n_new]
             self._keep(keep)
