@@ -20,6 +20,9 @@ if TYPE_CHECKING:
     pass
 from forcesense.sensorless.strokes import _check_link, _force, _point_or_none, _time
 
+__all__ = ["ButtonEvent", "ButtonPanel", "VirtualButton"]
+
+
 # --------------------------------------------------------------------------- buttons
 
 

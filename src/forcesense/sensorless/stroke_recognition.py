@@ -21,6 +21,9 @@ if TYPE_CHECKING:
     pass
 from forcesense.sensorless.strokes import SurfaceStroke, _resample_by_length
 
+__all__ = ["BUILTIN_TEMPLATES", "StrokeClassifier", "StrokeMatch"]
+
+
 # --------------------------------------------------------------------------- recognition
 
 

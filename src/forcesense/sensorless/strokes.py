@@ -20,6 +20,15 @@ from forcesense.robot.meshes import LinkMesh
 if TYPE_CHECKING:
     from forcesense.sensorless.localization import ContactLocalization
 
+__all__ = [
+    "Stroke",
+    "StrokeRecorder",
+    "SurfaceStroke",
+    "closest_points_on_mesh",
+    "outward_normal",
+    "sample_from_localization",
+]
+
 
 def _ro(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
