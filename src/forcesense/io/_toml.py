@@ -27,6 +27,28 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise InputError(f"{p}: not valid TOML: {exc}", field=str(p)) from None
 
 
+def check_header(d: Any, source: str, what: str, keys: set[str], fmt: str, version: int) -> None:
+    """Check a mapping's top level: a table, only ``keys``, the ``format`` and ``version``.
+
+    Raises:
+        InputError: not a table, unknown keys, another format or an unsupported version.
+    """
+    from collections.abc import Mapping
+
+    if not isinstance(d, Mapping):
+        raise InputError(f"{source}: a {what} is a table of keys", field=source)
+    unknown = sorted(set(d) - keys)
+    if unknown:
+        raise InputError(f"{source}: unknown keys {unknown}; a {what} has {sorted(keys)}",
+                         field=source)  # fmt: skip
+    if d.get("format", fmt) != fmt:
+        raise InputError(f"{source}: format is {d.get('format')!r}, expected {fmt!r}",
+                         field="format")  # fmt: skip
+    if d.get("version", version) != version:
+        raise InputError(f"{source}: version {d.get('version')!r} is not supported (this "
+                         f"forcesense reads version {version})", field="version")  # fmt: skip
+
+
 def choice(value: Any, allowed: Sequence[str], what: str) -> None:
     """Raise InputError unless ``value`` is one of ``allowed``."""
     if value not in allowed:

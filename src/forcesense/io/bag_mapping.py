@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from forcesense.errors import InputError
+from forcesense.io._toml import check_header, read_toml
 from forcesense.io._toml import choice as _choice
 from forcesense.io._toml import is_number as _is_number
-from forcesense.io._toml import read_toml
 from forcesense.io._toml import toml_key as _toml_key
 from forcesense.io._toml import toml_value as _toml_value
 from forcesense.io.bag_types import _normalize_type
@@ -272,24 +272,7 @@ def bag_mapping_from_dict(d: Mapping[str, Any], *, source: str = "mapping") -> B
     Raises:
         InputError: wrong format or version, unknown keys, wrong types, bad values.
     """
-    if not isinstance(d, Mapping):
-        raise InputError(f"{source}: a bag mapping is a table of keys", field=source)
-    unknown = sorted(set(d) - _TOP_KEYS)
-    if unknown:
-        raise InputError(
-            f"{source}: unknown keys {unknown}; a bag mapping has {sorted(_TOP_KEYS)}",
-            field=source,
-        )
-    if d.get("format", FORMAT) != FORMAT:
-        raise InputError(
-            f"{source}: format is {d.get('format')!r}, expected {FORMAT!r}", field="format"
-        )
-    if d.get("version", VERSION) != VERSION:
-        raise InputError(
-            f"{source}: version {d.get('version')!r} is not supported (this forcesense reads "
-            f"version {VERSION})",
-            field="version",
-        )
+    check_header(d, source, "bag mapping", _TOP_KEYS, FORMAT, VERSION)
     topics = d.get("topics")
     if not isinstance(topics, Mapping) or not topics:
         raise InputError(f"{source}: give a [topics.<name>] table per topic", field="topics")

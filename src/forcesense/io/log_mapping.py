@@ -19,10 +19,10 @@ import numpy as np
 
 from forcesense._validate import FloatArray
 from forcesense.errors import InputError, ShapeError, UnitError
+from forcesense.io._toml import check_header, read_toml
 from forcesense.io._toml import choice as _choice
 from forcesense.io._toml import is_int as _is_int
 from forcesense.io._toml import is_number as _is_number
-from forcesense.io._toml import read_toml
 from forcesense.io._toml import toml_key as _toml_key
 from forcesense.io._toml import toml_value as _toml_value
 from forcesense.units import angle_factor, force_factor, torque_factor
@@ -474,23 +474,7 @@ def mapping_from_dict(d: Mapping[str, Any], *, source: str = "mapping") -> LogMa
     Raises:
         InputError: wrong format or version, unknown keys, wrong types, bad values.
     """
-    if not isinstance(d, Mapping):
-        raise InputError(f"{source}: a log mapping is a table of keys", field=source)
-    unknown = sorted(set(d) - _TOP_KEYS)
-    if unknown:
-        raise InputError(
-            f"{source}: unknown keys {unknown}; a mapping has {sorted(_TOP_KEYS)}", field=source
-        )
-    if d.get("format", FORMAT) != FORMAT:
-        raise InputError(
-            f"{source}: format is {d.get('format')!r}, expected {FORMAT!r}", field="format"
-        )
-    if d.get("version", VERSION) != VERSION:
-        raise InputError(
-            f"{source}: version {d.get('version')!r} is not supported (this forcesense reads "
-            f"version {VERSION})",
-            field="version",
-        )
+    check_header(d, source, "log mapping", _TOP_KEYS, FORMAT, VERSION)
     defaults = d.get("defaults", {})
     streams = d.get("streams")
     if not isinstance(defaults, Mapping) or not isinstance(streams, Mapping) or not streams:

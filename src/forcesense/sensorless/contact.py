@@ -386,11 +386,9 @@ class ContactWrenchEstimator:
         t, valid, noise, big = None, True, self._noise, self._big
         if isinstance(tau_ext, ExternalTorqueEstimate):
             t, valid = tau_ext.t, tau_ext.valid
-            if tau_ext.std is not None:
-                noise = tau_ext.std
-                if noise.shape != self._shape:
-                    as_float_array(noise, "std", shape=self._shape)
-                big = float(np.max(noise)) if self._max_std is not None else math.nan
+            if tau_ext.std is not None and tau_ext.std.shape != self._shape:
+                as_float_array(tau_ext.std, "std", shape=self._shape)
+            noise, big = self._noise_of(tau_ext.std)
             tau_ext = tau_ext.tau_ext
         qa = np.asarray(q, dtype=np.float64)
         ta = np.array(tau_ext, dtype=np.float64)  # a copy: the estimate keeps it
