@@ -11,7 +11,8 @@ motion) and slides at 5–15 cm/s, sampled at 1 kHz:
 * button presses: 4 virtual buttons (2 cm radius) on link 5; each press ramps to 10 N on a
   point within 5 mm of a centre, holds 0.3 s and lets go.
 
-Pipeline: :meth:`ContactTracker.update` per sample (candidate links 5–7, 100 particles) →
+Pipeline: :meth:`ContactTracker.update` per sample (candidate links 5–7, 100 particles,
+diffusion 1 mm per update: a few times the finger's 0.15 mm per sample) →
 :class:`StrokeRecorder` (with the link meshes; a stroke starts at 5 N, half the press
 force) → :meth:`Stroke.planar` →
 :class:`StrokeClassifier`; the same samples into a :class:`ButtonPanel`. Baseline in the same
@@ -29,7 +30,7 @@ Targets (issue 7): RMS ≤ 1 cm, recognition ≥ 90 %, buttons ≥ 95 %, trackin
 
 Usage::
 
-    python benchmarks/bench_touch.py [--quick] [--seed N] [--json] [--png FILE]
+    python benchmarks/bench_touch.py [--quick] [--seed N] [--json] [--png FILE] [--rrd FILE]
 """
 
 from __future__ import annotations
@@ -64,6 +65,7 @@ RAMP = 0.05  # [s]
 BUTTON_SPOTS = [[0.0, 0.1, -0.12], [0.0, 0.12, -0.03], [0.05, 0.05, -0.2], [-0.05, 0.05, -0.2]]
 BUTTON_RADIUS = 0.02  # [m]
 ON_FORCE = 5.0  # [N] a stroke starts at half the press force
+DIFFUSION = 0.001  # [m] per update: ~7× the finger's 0.15 mm per sample at 15 cm/s, 1 kHz
 
 
 def tangent_frame(mesh: Any, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
@@ -213,6 +215,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
     p.add_argument("--png", default=None, help="draw the first stroke into this PNG")
+    p.add_argument("--rrd", default=None,
+                   help="write the first stroke and the buttons into this Rerun file")  # fmt: skip
     args = p.parse_args(argv)
     t_start = time.perf_counter()
     rng = np.random.default_rng(args.seed)
@@ -220,7 +224,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     mesh = robot.link_meshes[LINK]
     sampling = SurfaceSampling.from_robot(robot, LINKS, spacing=0.01)
     tracker = ContactTracker(robot, sampling, torque_noise=TORQUE_NOISE, n_particles=100,
-                             seed=args.seed)  # fmt: skip
+                             diffusion=DIFFUSION, seed=args.seed)  # fmt: skip
     localizer = ContactLocalizer(robot, sampling, torque_noise=TORQUE_NOISE)
     centers = closest_points_on_mesh(mesh, BUTTON_SPOTS)[0]
     buttons = [VirtualButton(f"b{i}", LINK, c, radius=BUTTON_RADIUS, min_force=4.0)
@@ -231,8 +235,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if args.quick:
         labels = ["Z", "up"]
     else:
-        labels = labels * 2
-    n_press = 2 if args.quick else 24
+        labels = labels * 6
+    n_press = 2 if args.quick else 48
     warm = robot.random_configuration(rng)
     localizer.localize(warm, np.full(robot.nv, 0.1))
     clock = 0.0
@@ -337,6 +341,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                         stroke=first["stroke"],
                         title=f"{LINK}: '{first['label']}' (tracker)")  # fmt: skip
         out["png"] = args.png
+    if args.rrd and first is not None:
+        from forcesense.viz.touch_rrd import write_touch_rrd
+
+        write_touch_rrd(args.rrd, robot, LINK, true_points=first["dense"],
+                        estimated_points=first["points"] if len(first["points"]) else None,
+                        stroke=first["stroke"], buttons=buttons,
+                        title=f"{LINK}: '{first['label']}' (tracker)")  # fmt: skip
+        out["rrd"] = args.rrd
     out["seconds"] = time.perf_counter() - t_start
     if args.json:
         print(json.dumps(out, indent=1))
@@ -371,8 +383,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     for key in pipes:
         miss = ", ".join(f"{a}→{b} ({c:.1f} cm)" for a, b, c in out[key]["misread"]) or "none"
         print(f"  misread by the {key} pipeline (label→answer, stroke RMS): {miss}")
-    if "png" in out:
-        print(f"\n  PNG: {out['png']}")
+    for key in ("png", "rrd"):
+        if key in out:
+            print(f"\n  {key.upper()}: {out[key]}")
     print(f"\n({out['seconds']:.1f} s)")
     return out
 

@@ -9,7 +9,8 @@ from pathlib import Path
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
-def run_quick(name):
+def run_quick(name, *extra):
+    """Run a benchmark with --quick --json --seed 1 (plus ``extra`` arguments); its JSON."""
     proc = subprocess.run(
         [
             sys.executable,
@@ -20,6 +21,7 @@ def run_quick(name):
             "--json",
             "--seed",
             "1",
+            *extra,
         ],
         capture_output=True,
         text=True,

@@ -121,6 +121,55 @@ def test_stroke_reconstruction_rms(mesh):
     assert np.median(rms) < 0.5 * np.median(raw)
 
 
+def test_robust_smoothing_ignores_a_burst_of_wrong_points(mesh):
+    """60 ms of points 5 cm off (a tracker on a wrong fit) bend the plain smoother's path; the
+    bisquare passes drop them."""
+    rng = np.random.default_rng(8)
+    rms = {0: [], 2: []}
+    for label in ["right", "L", "Z", "3"]:
+        t, pts, force, dense, nrm = synth_stroke(mesh, rng, label, outliers=0.0)
+        pts = pts.copy()
+        k = len(t) // 3
+        burst = slice(k, k + int(0.06 * RATE))
+        side = np.cross(nrm, [0.0, 0.0, 1.0])
+        pts[burst] += 0.04 * side / np.linalg.norm(side)  # along the surface
+        for it in rms:
+            st = Stroke.from_samples(LINK, t, pts, force, mesh=mesh, robust_iterations=it)
+            rms[it].append(path_rms(st.path, dense))
+    assert max(rms[2]) < 0.004, rms
+    assert np.mean(rms[2]) < 0.5 * np.mean(rms[0]), rms
+
+
+def test_classifier_cuts_hooks_at_the_stroke_ends():
+    """A hook at each end (12 % of the length, off at an angle): matched by its body."""
+    rng = np.random.default_rng(12)
+    plain = StrokeClassifier(max_trim=0.0)
+    trimmed = StrokeClassifier()
+    hits = {"plain": 0, "trimmed": 0}
+    dist: dict[str, list[float]] = {"plain": [], "trimmed": []}
+    for label, poly in BUILTIN_TEMPLATES.items():
+        P = _polyline_dense(np.asarray(poly), 200)
+        L = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
+        hooks = []
+        for end, sign in ((P[0], -1), (P[-1], 1)):
+            a = rng.uniform(0, 2 * np.pi)
+            d = np.array([np.cos(a), np.sin(a)])
+            hooks.append(end + sign * np.linspace(0, 0.12 * L, 25)[:, None] * d * sign)
+        S = np.vstack([hooks[0][::-1], P, hooks[1]])
+        mp, m = plain.classify(S), trimmed.classify(S)
+        hits["plain"] += mp.label == label
+        hits["trimmed"] += m.label == label
+        dist["plain"].append(mp.distance)
+        dist["trimmed"].append(m.distance)
+        clean = trimmed.classify(P)
+        assert clean.label == label and clean.distance < 0.05, (label, clean)
+    assert hits["trimmed"] >= 13, hits
+    assert np.mean(dist["trimmed"]) < 0.6 * np.mean(dist["plain"]), dist
+    for bad in ({"max_trim": 0.5}, {"max_trim": 0.1, "trim_step": 0.2}, {"trim_penalty": -1}):
+        with pytest.raises(InputError):
+            StrokeClassifier(**bad)
+
+
 def test_recorder_segments_strokes(mesh):
     rng = np.random.default_rng(2)
     rec = StrokeRecorder(on_force=2.0, meshes={LINK: mesh})

@@ -47,6 +47,7 @@ MODULES = [
     "forcesense.replay",
     "forcesense.viz",
     "forcesense.viz.touch",
+    "forcesense.viz.touch_rrd",
 ]
 
 

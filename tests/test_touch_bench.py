@@ -13,8 +13,17 @@ from forcesense.sensorless.gestures import Stroke
 LINK = "panda_link5"
 
 
-def test_bench_touch_quick():
-    out = run_quick("bench_touch.py")
+def test_bench_touch_quick(tmp_path):
+    png, rrd = tmp_path / "touch.png", tmp_path / "touch.rrd"
+    out = run_quick("bench_touch.py", "--png", str(png), "--rrd", str(rrd))
+    assert png.stat().st_size > 1000 and out["png"] == str(png)
+    import rerun as rr
+
+    entities = {c.entity_path for c in rr.chunk.RrdReader(str(rrd)).stream()}
+    assert {"/link/mesh", "/link/stroke", "/link/contacts/true"} <= entities, entities
+    assert any(e.startswith("/link/buttons/") for e in entities), entities
+    out.pop("png")
+    out.pop("rrd")
     check_finite(out)
     assert out["strokes"] == 2 and out["presses"] == 2
     for key in ("tracking", "baseline"):

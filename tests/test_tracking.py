@@ -230,7 +230,9 @@ def test_bad_inputs_raise_clear_errors(panda, sampling):
         {"diffusion": np.nan}, {"friction": -1.0}, {"reseed_fraction": 0.9},
         {"onset_chi2": -1.0}, {"release_chi2": 1e9}, {"refit_chi2": 0.0}, {"seed": "x"},
         {"links": []}, {"links": ["panda_link5", "panda_link5"]}, {"links": ["panda_link2"]},
-        {"torque_noise": -0.1}, {"localizer": object()},
+        {"torque_noise": -0.1}, {"localizer": object()}, {"window": 1}, {"window": True},
+        {"window": 32.0}, {"window_margin": -1.0}, {"jump_probability": 0.0},
+        {"jump_probability": 2.0},
     ]  # fmt: skip
     for kwargs in bad:
         args = {"torque_noise": SIGMA, **kwargs}
@@ -259,10 +261,81 @@ def test_settle_factor_relocalizes_once_when_the_force_has_grown(panda):
     f = into_surface(n, 1.0, rng)
     J = panda.point_jacobian(q, link, p)[:3]
     sampling = SurfaceSampling.from_robot(panda, ["panda_link6", link])
-    tracker = ContactTracker(panda, sampling, torque_noise=0.02, settle_factor=4.0, seed=0)
+    tracker = ContactTracker(panda, sampling, torque_noise=0.02, settle_factor=4.0, window=None,
+                             seed=0)  # fmt: skip
     relocalized = []
     for k in range(40):  # the force ramps from 1 N to 10 N
         scale = min(1.0 + k * 0.5, 10.0)
         st = tracker.update(q, J.T @ (scale * f) + rng.normal(0, 0.02, panda.nv))
         relocalized.append(st.relocalized)
     assert relocalized[0] and sum(relocalized) == 2  # the onset, then once when settled
+
+
+def _press(panda, link, q, p, n, rng, *, hold=250, ramp=50):
+    """τ per update of a press at a fixed point: a ramp to 10 N, a hold, then no contact."""
+    T = panda.frame_pose(q, link)
+    f = 10.0 * (T[:3, :3] @ -n)
+    J = panda.point_jacobian(q, link, p)[:3].T
+    scale = np.concatenate([np.linspace(0.1, 1.0, ramp), np.ones(hold)])
+    return [J @ (s * f) + rng.normal(0.0, SIGMA, panda.nv) for s in scale]
+
+
+def _press_error(panda, sampling, q, taus, p_world, window):
+    """Median distance [m] of the tracked point from the press over its last 100 updates."""
+    tracker = ContactTracker(panda, sampling, torque_noise=SIGMA, diffusion=0.001,
+                             window=window, seed=1)  # fmt: skip
+    e = []
+    for k, tau in enumerate(taus):
+        st = tracker.update(q, tau)
+        if k >= len(taus) - 100:
+            e.append(np.linalg.norm(st.point_in_world - p_world) if st.contact else 1.0)
+    return float(np.median(e))
+
+
+def test_window_relocalization_pins_a_static_press(panda, sampling):
+    """Presses held still near the top of link 5 that the particles alone leave centimetres
+    off (or on another link): the mean τ of a window has 1/√32 of the noise, and
+    relocalizing from it pins a third of them or more and loses none (bench_touch.py:
+    presses 78 → 93 %)."""
+    from forcesense.sensorless.gestures import closest_points_on_mesh
+
+    rng = np.random.default_rng(21)
+    mesh = panda.link_meshes["panda_link5"]
+    with_w, without, tries = [], [], 0
+    while len(with_w) < 6 and tries < 120:
+        tries += 1
+        p, face = closest_points_on_mesh(
+            mesh, np.array([0.0, 0.12, -0.03]) + rng.normal(0, 0.003, 3)
+        )
+        n = mesh.normals[int(np.ravel(face)[0])]
+        q = panda.random_configuration(rng)
+        if not panda.touchable(q, "panda_link5", p[None], 3e-3)[0]:
+            continue
+        T = panda.frame_pose(q, "panda_link5")
+        p_world = T[:3, :3] @ p + T[:3, 3]
+        taus = _press(panda, "panda_link5", q, p, n, rng)
+        e0 = _press_error(panda, sampling, q, taus, p_world, None)
+        if e0 < 0.03:
+            continue  # the particles alone find it: no case for the window
+        without.append(e0)
+        with_w.append(_press_error(panda, sampling, q, taus, p_world, 32))
+    assert len(with_w) == 6, tries
+    # some stay on a second fit as good as the true one even for the mean τ (ambiguous)
+    assert sum(e < 0.02 for e in with_w) >= 2, (with_w, without)
+    assert all(a <= b + 0.005 for a, b in zip(with_w, without, strict=True)), (with_w, without)
+
+
+def test_redrawn_particles_need_a_much_better_fit_to_take_over(panda, sampling):
+    """jump_probability: a redrawn particle's weight carries jump/reseed_fraction."""
+    rng = np.random.default_rng(4)
+    q = panda.random_configuration(rng)
+    s = sampling["panda_link6"]
+    tau, _, _ = torques(panda, q, "panda_link6", s.points[40], s.normals[40], rng)
+    tracker = ContactTracker(panda, sampling, torque_noise=SIGMA, reseed_fraction=0.1,
+                             jump_probability=1e-3, seed=0)  # fmt: skip
+    tracker.update(q, tau)
+    before = tracker._logw.copy()
+    tracker._move()
+    changed = tracker._logw != before
+    assert changed.sum() == 10
+    assert np.allclose(tracker._logw[changed], np.max(before) + np.log(1e-3 / 0.1))

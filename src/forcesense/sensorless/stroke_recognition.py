@@ -1,6 +1,14 @@
 """Stroke recognition: a $1-style template matcher with lines, letters and digits built in.
 
 See :mod:`.gestures`; distances are in unit-box units.
+
+**Hooks.** A stroke reconstructed from joint torques often carries a hook at either end: the
+finger's force ramps up and down there, so the first and last samples are the noisiest, and a
+smoother bends the path's ends towards them. :meth:`StrokeClassifier.classify` therefore
+also matches the stroke with up to ``max_trim`` of its length cut from each end (steps of
+``trim_step``), each cut fraction adding ``trim_penalty`` × fraction to the distance, and
+keeps the best: a clean stroke still matches uncut (a cut costs), a hooked one matches its
+body. ``max_trim=0`` is the plain $1 matcher.
 """
 
 from __future__ import annotations
@@ -84,8 +92,14 @@ class StrokeClassifier:
             and use :meth:`add_template` for user templates only.
         n_points: resampling size N.
         rotation_invariant: rotate to the indicative angle and search ±45°.
-        max_distance: rejection threshold on the mean distance (unit-box units).
+        max_distance: rejection threshold on the mean distance (unit-box units; 0.3: the
+            default rejects a circle against lines, and accepts 90 % of the strokes drawn on
+            the Panda's link 5 in ``benchmarks/bench_touch.py``, 8 % of them misread).
         one_d_ratio: short/long side under which a stroke is scaled uniformly.
+        max_trim: largest fraction of the stroke's length cut from each end against hooks,
+            in [0, 0.4] (module docstring; 0: none).
+        trim_step: step of the cut fractions tried, in (0, max_trim].
+        trim_penalty: distance added per fraction cut (unit-box units).
     """
 
     def __init__(
@@ -94,8 +108,11 @@ class StrokeClassifier:
         *,
         n_points: int = 64,
         rotation_invariant: bool = False,
-        max_distance: float = 0.2,
+        max_distance: float = 0.3,
         one_d_ratio: float = 0.3,
+        max_trim: float = 0.2,
+        trim_step: float = 0.05,
+        trim_penalty: float = 0.3,
     ) -> None:
         if not isinstance(n_points, int) or n_points < 8:
             raise InputError(f"n_points must be an integer ≥ 8, got {n_points!r}", field="n_points")
@@ -103,6 +120,14 @@ class StrokeClassifier:
         self.rotation_invariant = bool(rotation_invariant)
         self.max_distance = positive(max_distance, "max_distance")
         self.one_d_ratio = positive(one_d_ratio, "one_d_ratio")
+        self.max_trim = positive(max_trim, "max_trim", allow_zero=True)
+        if self.max_trim > 0.4:
+            raise InputError(f"max_trim must be in [0, 0.4], got {max_trim!r}", field="max_trim")
+        self.trim_step = positive(trim_step, "trim_step")
+        if self.max_trim and self.trim_step > self.max_trim:
+            raise InputError(f"trim_step ({trim_step!r}) must not exceed max_trim ({max_trim!r})",
+                             field="trim_step")  # fmt: skip
+        self.trim_penalty = positive(trim_penalty, "trim_penalty", allow_zero=True)
         self._templates: list[tuple[str, FloatArray]] = []
         src = BUILTIN_TEMPLATES if templates is None else templates
         for k, v in src.items():
@@ -175,14 +200,35 @@ class StrokeClassifier:
         if not self._templates:
             raise InputError("the classifier has no templates; add some", field="templates")
         uv = stroke.uv if isinstance(stroke, SurfaceStroke) else stroke
-        Q = self._normalize(uv, "stroke")
+        self._normalize(uv, "stroke")  # validates
         best: dict[str, float] = {}
-        for k, T in self._templates:
-            best[k] = min(best.get(k, math.inf), self._distance(Q, T))
+        for cut, piece in self._pieces(as_float_array(uv, "stroke", ndim=2)):
+            try:
+                Q = self._normalize(piece, "stroke")
+            except InputError:  # a cut without extent
+                continue
+            extra = self.trim_penalty * cut
+            for k, T in self._templates:
+                best[k] = min(best.get(k, math.inf), self._distance(Q, T) + extra)
         ranking = tuple(sorted(best.items(), key=lambda kv: kv[1]))
         lab, dist = ranking[0]
         score = 1.0 - dist / (0.5 * math.sqrt(2.0))
         return StrokeMatch(lab if dist <= self.max_distance else None, dist, score, lab, ranking)
+
+    def _pieces(self, uv: FloatArray) -> list[tuple[float, FloatArray]]:
+        """(fraction cut, sub-polyline) for every pair of end cuts up to ``max_trim``."""
+        if self.max_trim <= 0:
+            return [(0.0, uv)]
+        n = 8 * self.n_points
+        P = _resample_by_length(uv, None, n)
+        cuts = np.arange(0.0, self.max_trim + 1e-9, self.trim_step)
+        out = []
+        for a in cuts:
+            for b in cuts:
+                i0, i1 = round(a * (n - 1)), round((1.0 - b) * (n - 1))
+                if i1 - i0 >= 2:
+                    out.append((float(a + b), P[i0 : i1 + 1]))
+        return out
 
 
 def _rot(a: float) -> FloatArray:

@@ -213,7 +213,8 @@ def _running_median(x: FloatArray, window: int) -> FloatArray:
     return med
 
 
-def _local_linear(t: FloatArray, x: FloatArray, bandwidth: float) -> FloatArray:
+def _local_linear(t: FloatArray, x: FloatArray, bandwidth: float,
+                  weights: FloatArray | None = None) -> FloatArray:  # fmt: skip
     """Gaussian-kernel local-linear regression of x(t) evaluated at the sample times."""
     if bandwidth <= 0 or len(t) < 3:
         return x.copy()
@@ -221,6 +222,8 @@ def _local_linear(t: FloatArray, x: FloatArray, bandwidth: float) -> FloatArray:
     for s in range(0, len(t), 512):
         dt = t[None, :] - t[s : s + 512, None]  # (k, n)
         w = np.exp(-0.5 * (dt / bandwidth) ** 2)
+        if weights is not None:
+            w = w * weights[None, :]
         s0 = w.sum(1)
         s1 = (w * dt).sum(1)
         s2 = (w * dt * dt).sum(1)
@@ -229,8 +232,28 @@ def _local_linear(t: FloatArray, x: FloatArray, bandwidth: float) -> FloatArray:
         det = s0 * s2 - s1 * s1
         good = det > 1e-12 * np.maximum(s0 * s2, 1e-300)
         lin = (s2[:, None] * wx - s1[:, None] * wtx) / np.where(good, det, 1.0)[:, None]
-        out[s : s + 512] = np.where(good[:, None], lin, wx / s0[:, None])
+        out[s : s + 512] = np.where(good[:, None], lin, wx / np.maximum(s0, 1e-300)[:, None])
     return out
+
+
+def _robust_smooth(t: FloatArray, x: FloatArray, bandwidth: float, iterations: int) -> FloatArray:
+    """Local-linear smoothing with bisquare robustness iterations (Cleveland's LOWESS).
+
+    After each pass, a sample whose distance from the smoothed path exceeds 4.685 robust
+    standard deviations (s = 1.4826 × the median distance, at least 0.1 mm) gets weight 0,
+    nearer ones (1 − u²)², u the distance over that bound; the smoother is rerun with these
+    weights, so bursts of wrong points (a tracker briefly on another near-equal fit) stop
+    dragging the path.
+    """
+    S = _local_linear(t, x, bandwidth)
+    if bandwidth <= 0 or len(t) < 3:
+        return S
+    for _ in range(iterations):
+        r = np.linalg.norm(x - S, axis=1)
+        bound = 4.685 * max(1.4826 * float(np.median(r)), 1e-4)
+        u = np.minimum(r / bound, 1.0)
+        S = _local_linear(t, x, bandwidth, (1.0 - u * u) ** 2 + 1e-12)
+    return S
 
 
 def _resample_by_length(P: FloatArray, spacing: float | None, n: int | None = None) -> FloatArray:
@@ -317,7 +340,8 @@ class Stroke:
         forces: ArrayLike | None = None,
         *,
         median_window: int = 5,
-        smoothing_time: float = 0.04,
+        smoothing_time: float = 0.05,
+        robust_iterations: int = 2,
         spacing: float = 0.002,
         mesh: LinkMesh | None = None,
     ) -> Stroke:
@@ -330,6 +354,8 @@ class Stroke:
             forces: (N,) force magnitudes [N] (default: zeros).
             median_window: samples in the running median (odd, ≥ 1; 1: none).
             smoothing_time: bandwidth of the Gaussian local-linear smoother [s] (0: none).
+            robust_iterations: bisquare reweighting passes of the smoother against bursts
+                of wrong points (0: plain local-linear), 0–10.
             spacing: arc-length resampling step [m].
             mesh: the link's mesh; when given, the smoothed points are snapped onto it and
                 :attr:`outward` is set.
@@ -355,8 +381,15 @@ class Stroke:
                 field="median_window",
             )
         bw = positive(smoothing_time, "smoothing_time", allow_zero=True, unit="s")
+        if isinstance(robust_iterations, bool) or not (
+            isinstance(robust_iterations, int) and 0 <= robust_iterations <= 10
+        ):
+            raise InputError(
+                f"robust_iterations must be an integer in [0, 10], got {robust_iterations!r}",
+                field="robust_iterations",
+            )
         sp = positive(spacing, "spacing", unit="m")
-        S = _local_linear(T, _running_median(P, median_window), bw)
+        S = _robust_smooth(T, _running_median(P, median_window), bw, robust_iterations)
         if mesh is not None:
             S = closest_points_on_mesh(mesh, S)[0]
         path = _resample_by_length(S, sp)
@@ -468,7 +501,8 @@ class StrokeRecorder:
         off_force: force under which the contact counts as lost [N] (default 0.6·on_force).
         release_time: how long the contact must stay lost to end the stroke [s].
         min_duration: shorter strokes (taps) are dropped [s].
-        median_window, smoothing_time, spacing, meshes: as :meth:`Stroke.from_samples`
+        median_window, smoothing_time, robust_iterations, spacing, meshes: as
+            :meth:`Stroke.from_samples`
             (``meshes``: link name → mesh, to snap each stroke onto its link).
     """
 
@@ -480,7 +514,8 @@ class StrokeRecorder:
         release_time: float = 0.05,
         min_duration: float = 0.1,
         median_window: int = 5,
-        smoothing_time: float = 0.04,
+        smoothing_time: float = 0.05,
+        robust_iterations: int = 2,
         spacing: float = 0.002,
         meshes: Mapping[str, LinkMesh] | None = None,
     ) -> None:
@@ -499,6 +534,7 @@ class StrokeRecorder:
         self.min_duration = positive(min_duration, "min_duration", allow_zero=True, unit="s")
         self._median_window = median_window
         self._smoothing_time = smoothing_time
+        self._robust_iterations = robust_iterations
         self._spacing = spacing
         Stroke.from_samples(
             "check",
@@ -506,6 +542,7 @@ class StrokeRecorder:
             np.zeros((2, 3)),
             median_window=median_window,
             smoothing_time=smoothing_time,
+            robust_iterations=robust_iterations,
             spacing=spacing,
         )  # validates them
         self.meshes = dict(meshes or {})
@@ -539,6 +576,7 @@ class StrokeRecorder:
             mesh=self.meshes.get(link),
             median_window=self._median_window,
             smoothing_time=self._smoothing_time,
+            robust_iterations=self._robust_iterations,
             spacing=self._spacing,
         )
 

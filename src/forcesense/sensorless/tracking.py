@@ -17,10 +17,24 @@ does near the true contact). All particles are evaluated in one batch.
 **Steps.** Motion: every particle takes a Gaussian step of ``diffusion`` [m] in its tangent
 plane and is put back on its link's mesh (snapped to the nearest surface sample of the same
 link, then to the closest point of that sample's triangle), so hypotheses move continuously
-on the surface, not on the sampling grid. Weights w ∝ exp(−χ²/2); ``n_eff`` = 1/Σw² before
-the particles are resampled (systematic resampling). A fraction ``reseed_fraction`` of the
-particles is redrawn every update at random surface samples of all links (to notice a switch
-of link).
+on the surface, not on the sampling grid; ``diffusion`` should be a few times the contact's
+motion per update (a finger at 15 cm/s moves 0.15 mm per sample at 1 kHz). Weights
+w ∝ exp(−χ²/2); ``n_eff`` = 1/Σw² before the particles are resampled (systematic
+resampling, every update). A fraction ``reseed_fraction``
+is redrawn every update at random surface samples of all links (to notice a switch of link);
+as draws from the prior "the contact jumped", their weight carries the factor
+``jump_probability`` / ``reseed_fraction``, so a redrawn particle takes over only if it fits
+far better (without it, 5 % redrawn particles per update lent every
+near-equal fit elsewhere on the link the weight of the tracked one, and the estimate jumped).
+
+**Window.** The contact force of a hand changes slowly against a 1 kHz stream: the mean of
+``window`` successive τ_ext has 1/√window of the noise. At the end of each window the mean is
+localized (:meth:`.ContactLocalizer.localize`, whitened as √window·mean) and 30 % of the
+particles (the worst) are re-seeded at its answer; when it fits the window's mean better
+than every tracked particle by ``window_margin``, 70 %. This pins slow and static contacts
+(a press held on a virtual button) that the particles alone leave on a neighbouring
+near-equal fit, and pulls the particles along directions in which one sample barely
+constrains the point (where they otherwise lag a sliding finger).
 
 **Events.** The no-contact test is the whitened torque energy |τ_w|² (χ² with nv degrees of
 freedom under noise alone): above ``onset_chi2`` a contact starts, seeded by a cold start
@@ -31,8 +45,10 @@ released and the state is "no contact". When the best particle fits poorly (χ²
 of the particles in the same update.
 
 **Estimate.** The link holding the largest weight; the point is the weighted mean of that
-link's particles put back on the surface, the force the weighted mean of theirs; ``spread``
-is their weighted RMS distance from the point [m]. Observability caveats are those of
+link's particles within 15 mm of its best one (particles split between two near-equal fits
+would otherwise average to a point between them), put back on the surface, the force the
+weighted mean of theirs; ``spread`` is the weighted RMS distance of all that link's particles
+from the point [m]. Observability caveats are those of
 :mod:`.localization` (links before 5 on the Panda are not localized by torques alone).
 """
 
@@ -62,6 +78,8 @@ __all__ = ["ContactTracker", "TrackState"]
 
 IntArray = NDArray[np.int64]
 _OFFSET = 1000.0  # [m] x shift between links in the joint k-d tree of all samples
+_WINDOW_SHARE = 0.3  # particles seeded at each window's localization when it is no better
+_MODE_RADIUS = 0.015  # [m] particles this close to the best one make the estimate
 
 
 def _ro(a: np.ndarray) -> np.ndarray:
@@ -202,10 +220,16 @@ class ContactTracker:
         torque_noise: std of τ_ext (scalar or (nv,)) [N·m] or its (nv, nv) covariance.
         links: candidate links (default: all of ``sampling``'s).
         n_particles: number of contact hypotheses, 10–5000.
-        diffusion: std of each particle's step on the surface per update [m], (0, 0.1].
+        diffusion: std of each particle's step on the surface per update [m], (0, 0.1]; a
+            few times the contact's motion per update (module docstring).
         friction: friction coefficient μ ≥ 0 of the cone the force must lie in [-].
         reseed_fraction: fraction of the particles redrawn at random surface samples every
             update, [0, 0.5].
+        jump_probability: prior probability per update that the contact jumps to a random
+            point of the surface, (0, 1]: a redrawn particle's weight carries the factor
+            jump_probability / reseed_fraction, so it takes over only when it fits far better
+            than the tracked ones (a jump the tracked particles cannot follow at all, χ²
+            above ``refit_chi2``, re-localizes instead) [-].
         onset_chi2: |L·τ_ext|² above which a contact starts (default: the 1 − 10⁻⁶ quantile of
             χ² with nv degrees of freedom) [-].
         release_chi2: |L·τ_ext|² below which it is released (default: the 0.999 quantile;
@@ -215,10 +239,12 @@ class ContactTracker:
         settle_factor: a contact is first seen while its force still rises (the cold start
             then fits a weak, poorly determined torque): once |L·τ_ext|² has grown this many
             times since the onset, one more localization re-seeds half of the particles
-            (None, the default: never). On the Panda's link 5 (five joints: the point is
-            barely determined) a factor of 4 lifts short presses recognized by a
-            ``ButtonPanel`` from 88 to 96 % but lets a stroke jump to another near-equal fit
-            (strokes recognized 64 → 50 %, ``benchmarks/bench_touch.py``) [-].
+            (None, the default: never; ``window`` does this better) [-].
+        window: updates whose mean τ_ext is localized at the end of each window (module
+            docstring), 2–10000; None: no window.
+        window_margin: χ² by which the window's localization must beat every tracked
+            particle on the window's mean to re-seed 70 % of the particles rather than 30 %
+            [-].
         seed: an int or a ``np.random.Generator`` (the only source of randomness).
         localizer: the cold-start localizer (default: a :class:`ContactLocalizer` with the
             same robot, sampling, links, noise and friction).
@@ -230,9 +256,10 @@ class ContactTracker:
     def __init__(
         self, robot: RobotModel, sampling: SurfaceSampling, *, torque_noise: ArrayLike,
         links: Iterable[str] | None = None, n_particles: int = 100, diffusion: float = 0.004,
-        friction: float = 0.5, reseed_fraction: float = 0.05, onset_chi2: float | None = None,
+        friction: float = 0.5, reseed_fraction: float = 0.05, jump_probability: float = 1e-3,
+        onset_chi2: float | None = None,
         release_chi2: float | None = None, refit_chi2: float = 60.0,
-        settle_factor: float | None = None,
+        settle_factor: float | None = None, window: int | None = 32, window_margin: float = 6.0,
         seed: int | np.random.Generator | None = 0, localizer: ContactLocalizer | None = None,
     ) -> None:  # fmt: skip
         if not isinstance(sampling, SurfaceSampling):
@@ -254,6 +281,8 @@ class ContactTracker:
         self.diffusion = _number(diffusion, "diffusion", 0.0, 0.1, lo_open=True)
         self.friction = _number(friction, "friction", 0.0, 1e3)
         self.reseed_fraction = _number(reseed_fraction, "reseed_fraction", 0.0, 0.5)
+        self.jump_probability = _number(jump_probability, "jump_probability", 0.0, 1.0,
+                                        lo_open=True)  # fmt: skip
         if onset_chi2 is None:
             self.onset_chi2 = float(_chi2_dist.isf(1e-6, nv))
         else:
@@ -265,6 +294,12 @@ class ContactTracker:
                 release_chi2, "release_chi2", 0.0, self.onset_chi2, lo_open=True
             )
         self.refit_chi2 = _number(refit_chi2, "refit_chi2", 0.0, 1e12, lo_open=True)
+        if window is not None and (isinstance(window, bool) or not isinstance(window, int)
+                                   or not 2 <= window <= 10_000):  # fmt: skip
+            raise InputError(f"window must be None or an integer in [2, 10000], got {window!r}",
+                             field="window")  # fmt: skip
+        self.window = window
+        self.window_margin = _number(window_margin, "window_margin", 0.0, 1e6)
         self.settle_factor = None if settle_factor is None else _number(
             settle_factor, "settle_factor", 1.0, 1e6, lo_open=True)  # fmt: skip
         if seed is None or (isinstance(seed, int | np.integer) and not isinstance(seed, bool)):
@@ -331,6 +366,10 @@ class ContactTracker:
         self._plink = np.zeros(0, dtype=np.int64)  # (P,) link index
         self._p = np.zeros((0, 3))  # (P, 3) points, link frame
         self._face = np.zeros(0, dtype=np.int64)  # (P,) global triangle index
+        self._logw = np.zeros(0)  # (P,) log weight factors of this update's proposals
+        self._window_sum: FloatArray | None = None  # Σ τ_w over the current window
+        self._window_tau = np.zeros(0)  # Σ τ_ext over it
+        self._window_n = 0
 
     @property
     def in_contact(self) -> bool:
@@ -383,8 +422,40 @@ class ContactTracker:
             self._seed(self._localize(qq, tau), n_new, append=True)
             relocalized = True
             chi2, f = self._evaluate(B, R, tw)
+        if self.window is not None and not relocalized:
+            relocalized = self._window_step(qq, tau, tw, B, R)
+            if relocalized:
+                chi2, f = self._evaluate(B, R, tw)
+        elif self.window is not None:
+            self._window_sum, self._window_n = None, 0
         self._contact = True
         return self._estimate(chi2, f, R, o, event, relocalized, t)
+
+    def _window_step(self, q: FloatArray, tau: FloatArray, tw: FloatArray, B: FloatArray,
+                     R: FloatArray) -> bool:  # fmt: skip
+        """Accumulate τ over the window; at its end, localize the mean (module docstring)."""
+        if self._window_sum is None:
+            self._window_sum, self._window_n, self._window_tau = tw.copy(), 1, tau.copy()
+            return False
+        self._window_sum += tw
+        self._window_tau += tau
+        self._window_n += 1
+        w = self._window_n
+        if self.window is None or w < self.window:
+            return False
+        # the mean over w samples has 1/√w of the noise: √w·mean is whitened like one sample
+        scale = math.sqrt(w)
+        tw_win = self._window_sum * (scale / w)
+        tau_win = self._window_tau * (scale / w)
+        self._window_sum, self._window_n = None, 0
+        tracked = float(np.min(self._evaluate(B, R, tw_win)[0]))
+        found = self._localize(q, tau_win)
+        better = found.chi2 + self.window_margin < tracked
+        n_new = round((0.7 if better else _WINDOW_SHARE) * self.n_particles)
+        chi2_now = self._evaluate(B, R, tw)[0]
+        self._keep(np.argsort(chi2_now)[: self.n_particles - n_new])
+        self._seed(found, n_new, append=True)
+        return True
 
     # -------------------------------------------------------------------------- internals
     def _none(self, energy: float, event: str | None, t: float | None) -> TrackState:
@@ -435,11 +506,15 @@ class ContactTracker:
             self._plink = np.concatenate([self._plink, link])
             self._p = np.vstack([self._p, p])
             self._face = np.concatenate([self._face, face])
+            top = float(np.max(self._logw)) if len(self._logw) else 0.0
+            self._logw = np.concatenate([self._logw, np.full(len(link), top)])
         else:
             self._plink, self._p, self._face = link, p, face
+            self._logw = np.zeros(len(link))
 
     def _keep(self, idx: IntArray) -> None:
         self._plink, self._p, self._face = self._plink[idx], self._p[idx], self._face[idx]
+        self._logw = self._logw[idx]
 
     def _move(self) -> None:
         """Diffuse the particles on the surface; redraw a fraction at random samples."""
@@ -453,16 +528,26 @@ class ContactTracker:
             k = self._rng.integers(0, len(self._pts), m)
             where = self._rng.choice(len(p), m, replace=False)
             p[where], link[where] = self._pts[k], self._slink[k]
+            # importance factor (jump prior / proposal): a redrawn particle must fit far
+            # better than the tracked ones to take over
+            self._logw[where] = float(np.max(self._logw)) + math.log(
+                self.jump_probability * len(p) / m)  # fmt: skip
         self._p, self._face = self._snap(link, p)
         self._plink = link
 
-    def _evaluate(self, B: FloatArray, R: FloatArray, tw: FloatArray
+    def _evaluate(self, B: FloatArray, R: FloatArray, tw: FloatArray,
+                  points: tuple[IntArray, FloatArray, IntArray] | None = None,
                   ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
-        """Per-particle χ² (P,) and cone-projected forces (P, 3) [N], one batch."""
-        Rp = R[self._plink]
-        r = np.einsum("pij,pj->pi", Rp, self._p)
-        n = np.einsum("pij,pj->pi", Rp, self._tnrm[self._face])
-        Bp = B[self._plink]
+        """Per-particle χ² (P,) and cone-projected forces (P, 3) [N], one batch.
+
+        ``points``: (link index, point in link, global triangle) to score instead of the
+        particles.
+        """
+        plink, pts, faces = (self._plink, self._p, self._face) if points is None else points
+        Rp = R[plink]
+        r = np.einsum("pij,pj->pi", Rp, pts)
+        n = np.einsum("pij,pj->pi", Rp, self._tnrm[faces])
+        Bp = B[plink]
         Bv, Bw = Bp[:, :, :3], Bp[:, :, 3:]
         S = np.zeros((len(r), 3, 3))
         S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -r[:, 2], r[:, 1], -r[:, 0]
@@ -493,7 +578,9 @@ class ContactTracker:
         self, chi2: FloatArray, f: FloatArray, R: FloatArray, o: FloatArray,
         event: str | None, relocalized: bool, t: float | None,
     ) -> TrackState:  # fmt: skip
-        w = np.exp(-0.5 * (chi2 - np.min(chi2)))
+        lw = self._logw - 0.5 * chi2
+        lw -= np.max(lw)
+        w = np.exp(lw)
         w /= w.sum()
         n_eff = float(1.0 / np.sum(w * w))
         mass = np.bincount(self._plink, w, len(self.links))
@@ -504,22 +591,29 @@ class ContactTracker:
         top = int(np.argmax(wm))
         face = int(self._face[mine][top])
         nrm = self._tnrm[face]
-        # the weighted mean, put on the plane of the best particle's triangle
-        p_link = wm @ pm
+        # the weighted mean of the mode around the best particle (particles split between
+        # near-equal fits would otherwise average to a point between them), put on the plane
+        # of the best particle's triangle
+        near = np.sum((pm - pm[top]) ** 2, axis=1) <= _MODE_RADIUS**2
+        wn = wm * near
+        p_link = (wn @ pm) / wn.sum()
         p_link = p_link - float((p_link - pm[top]) @ nrm) * nrm
         spread = float(np.sqrt(wm @ np.sum((pm - p_link) ** 2, axis=1)))
-        force = wm @ f[mine]
+        force = (wn @ f[mine]) / wn.sum()
         link = self.links[li]
         if event is None and self._last_link is not None and link != self._last_link:
             event = "switch"
         self._last_link = link
         best = float(np.min(chi2))
-        # resample (systematic) for the next update
+        # resample (systematic) for the next update; the weights start equal again (carrying
+        # them between updates, resampling only at a low n_eff, changed neither presses nor
+        # strokes in bench_touch.py)
         P = self.n_particles
         edges = np.cumsum(w)
         edges[-1] = 1.0
         idx = np.searchsorted(edges, (self._rng.random() + np.arange(P)) / P)
         self._keep(np.minimum(idx, len(w) - 1))
+        self._logw = np.zeros(P)
         Rl = R[li]
         return TrackState(
             True, link, _ro(p_link), _ro(Rl @ p_link + o[li]), _ro(Rl @ nrm), _ro(force),

@@ -12,12 +12,24 @@ Both need the optional ``viz`` extra (``pip install 'forcesense[viz]'``: ``rerun
 * :func:`report_summary`: the same numbers without drawing.
 * :func:`write_touch_png` (:mod:`.touch`): a link's mesh with true and estimated contact
   points and a reconstructed stroke.
+* :func:`write_touch_rrd` (:mod:`.touch_rrd`): the same touch as a Rerun file, in the link's
+  frame: the mesh, the points as time series, the stroke and virtual buttons (entity paths in
+  :data:`TOUCH_ENTITY_PATHS`).
 
-Both write atomically: the file is written whole or not at all.
+All write atomically: the file is written whole or not at all.
 """
 
 from forcesense.viz.report import report_summary, write_report
 from forcesense.viz.rrd import ENTITY_PATHS, write_rrd
 from forcesense.viz.touch import write_touch_png
+from forcesense.viz.touch_rrd import TOUCH_ENTITY_PATHS, write_touch_rrd
 
-__all__ = ["ENTITY_PATHS", "report_summary", "write_report", "write_rrd", "write_touch_png"]
+__all__ = [
+    "ENTITY_PATHS",
+    "TOUCH_ENTITY_PATHS",
+    "report_summary",
+    "write_report",
+    "write_rrd",
+    "write_touch_png",
+    "write_touch_rrd",
+]
