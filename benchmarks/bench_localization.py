@@ -18,7 +18,9 @@ squares (no friction cone, clearance, pruning or refinement), the link by the sa
 score χ² + 2·p.
 
 Targets (issue 7): median ≤ 1 cm, 90th percentile ≤ 3 cm, correct link ≥ 98 %; cold start
-≤ 20 ms.
+≤ 20 ms. Also printed: the right-link rate among the answers the localizer does not flag as
+ambiguous (``ContactLocalization.ambiguous``: link probability < 0.9 or point spread > 5 cm)
+and the share of wrong links that it flagged.
 
 Usage::
 
@@ -86,6 +88,14 @@ class BruteForce:
         return best[1], best[2]
 
 
+def _mean_or_none(x: np.ndarray) -> float | None:
+    return float(np.mean(x)) if len(x) else None
+
+
+def _pct(x: float | None) -> str:
+    return "n/a" if x is None else f"{100 * x:.1f} %"
+
+
 def run_case(robot: Any, loc: ContactLocalizer, brute: BruteForce, links: tuple[str, ...],
              base: bool, n: int, rng: np.random.Generator) -> dict[str, Any]:  # fmt: skip
     names = list(loc.links)
@@ -129,6 +139,7 @@ def run_case(robot: Any, loc: ContactLocalizer, brute: BruteForce, links: tuple[
             "baseline_correct_link": float(np.mean(rows["hit_bf"][sl])),
         }  # fmt: skip
     e, ebf = np.array(rows["err"]), np.array(rows["err_bf"])
+    amb, hit = np.array(rows["ambiguous"], dtype=bool), np.array(rows["hit"], dtype=bool)
     ms = lambda key, pct: 1e3 * float(np.percentile(rows[key], pct))  # noqa: E731
     return {
         "contacts": len(e),
@@ -136,6 +147,8 @@ def run_case(robot: Any, loc: ContactLocalizer, brute: BruteForce, links: tuple[
         "p90_cm": 100 * float(np.percentile(e, 90)),
         "correct_link": float(np.mean(rows["hit"])),
         "ambiguous": float(np.mean(rows["ambiguous"])),
+        "correct_link_confident": _mean_or_none(hit[~amb]),
+        "wrong_link_flagged": _mean_or_none(amb[~hit]),
         "baseline_median_cm": 100 * float(np.median(ebf)),
         "baseline_p90_cm": 100 * float(np.percentile(ebf, 90)),
         "baseline_correct_link": float(np.mean(rows["hit_bf"])),
@@ -205,6 +218,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         print(
             f"  {'':<22}target ≤ 1 / ≤ 3 / ≥ 98: {ok[ps['median']]} {ok[ps['p90']]} "
             f"{ok[ps['correct_link']]}; flagged ambiguous {100 * r['ambiguous']:.1f} %"
+        )
+        print(
+            f"  {'':<22}right link among the answers not flagged "
+            f"{_pct(r['correct_link_confident'])}; wrong links flagged ambiguous "
+            f"{_pct(r['wrong_link_flagged'])}"
         )
     print(f"\n  {'speed [ms]':<22}{'median':>10}{'p90':>8}{'max':>8}")
     for key in CASES:
