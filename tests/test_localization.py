@@ -379,3 +379,58 @@ def test_localization_benchmark_quick():
         assert 0.0 <= r["correct_link"] <= 1.0 and r["median_cm"] >= 0.0
         assert r["cold_start_ms"]["median"] > 0.0 and r["baseline_ms"]["median"] > 0.0
     assert out["base_ft"]["correct_link"] >= 0.9
+
+
+def test_a_torque_no_single_contact_explains_is_a_poor_fit(panda, sampling, hulls):
+    """Two simultaneous pushes (links 5 and 7): flagged as a poor fit, not a confident point;
+    single contacts pass the test at about its 0.1 % false-alarm rate."""
+    rng = np.random.default_rng(17)
+    loc = ContactLocalizer(panda, sampling, torque_noise=SIGMA)
+    single, double = [], []
+    for _ in range(12):
+        q = panda.random_configuration(rng)
+        tau = np.zeros(panda.nv)
+        for k, link in enumerate(("panda_link5", "panda_link7")):
+            p, _, n = surface_point(panda, link, q, rng)
+            tau_k = panda.point_jacobian(q, link, p)[:3].T @ into_surface(n, 10.0, rng)
+            tau += tau_k
+            if k == 1:
+                one = loc.localize(q, tau_k + rng.normal(0.0, SIGMA, panda.nv))
+                single.append(one.poor_fit)
+                assert one.dof == panda.nv - 5 and 0.0 <= one.p_value <= 1.0
+        double.append(loc.localize(q, tau + rng.normal(0.0, SIGMA, panda.nv)).poor_fit)
+    assert sum(double) >= 10, double
+    assert sum(single) <= 1, single
+
+
+def test_meshes_with_holes_and_degenerate_faces(panda):
+    """A link mesh with a hole cut into it and zero-area triangles added: the degenerate faces
+    are dropped when the mesh is built, the sampling stays on the remaining surface, and a
+    contact beside the hole is still localized."""
+    from forcesense.robot import load_robot
+    from forcesense.robot.meshes import merge_meshes
+
+    robot = load_robot("panda")
+    mesh = robot.link_meshes["panda_link7"]
+    centres = mesh.vertices[mesh.faces].mean(axis=1)
+    hole = np.linalg.norm(centres - centres[0], axis=1) < 0.02  # a 2 cm hole
+    V = mesh.vertices
+    degenerate = np.array([[0, 0, 1], [2, 2, 2], [3, 4, 3]])  # repeated vertices: no area
+    faces = np.vstack([mesh.faces[~hole], degenerate])
+    holed = merge_meshes("panda_link7", [(np.array(V), faces)])
+    assert len(holed.faces) == int((~hole).sum()) and np.all(holed.areas > 0)
+    robot.__dict__["link_meshes"] = {**robot.link_meshes, "panda_link7": holed}
+    s = SurfaceSampling.from_robot(robot, ["panda_link6", "panda_link7"])
+    pts = s["panda_link7"].points
+    assert np.all(np.isfinite(pts)) and np.all(np.isfinite(s["panda_link7"].normals))
+    assert np.min(np.linalg.norm(pts - centres[0], axis=1)) > 0.005  # none in the hole's core
+    rng = np.random.default_rng(2)
+    loc = ContactLocalizer(robot, s, torque_noise=SIGMA)
+    errors = []
+    for _ in range(8):
+        q = robot.random_configuration(rng)
+        p, p_world, n = surface_point(robot, "panda_link7", q, rng)
+        tau = robot.point_jacobian(q, "panda_link7", p)[:3].T @ into_surface(n, 10.0, rng)
+        res = loc.localize(q, tau + rng.normal(0.0, SIGMA, robot.nv))
+        errors.append(np.linalg.norm(res.point_in_world - p_world))
+    assert np.median(errors) < 0.01, errors

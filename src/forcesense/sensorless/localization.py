@@ -84,6 +84,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 from scipy import sparse
+from scipy.stats import chi2 as _chi2_dist
 
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError
@@ -397,6 +398,8 @@ class ContactLocalization:
         fits: link → :class:`LinkFit`.
         t: time stamp [s] (from an :class:`ExternalTorqueEstimate`) or None.
         valid: False when the torque estimate was flagged invalid.
+        dof: degrees of freedom of ``chi2`` under noise alone: equations (nv, plus 6 with a
+            base wrench) minus the chosen link's contact parameters [-].
     """
 
     link: str
@@ -414,6 +417,26 @@ class ContactLocalization:
     fits: Mapping[str, LinkFit]
     t: float | None = None
     valid: bool = True
+    dof: int = 0
+
+    @property
+    def p_value(self) -> float:
+        """P(χ²_dof ≥ chi2): the probability that noise alone gives a χ² this large [-].
+
+        1 when dof = 0 (the fit is exact by construction).
+        """
+        if self.dof <= 0:
+            return 1.0
+        return float(_chi2_dist.sf(self.chi2, self.dof))
+
+    @property
+    def poor_fit(self) -> bool:
+        """True when no single point contact explains τ_ext: ``p_value`` < 0.001.
+
+        Two contacts, a contact the model cannot express, a model error or a noise level set
+        too low; the point is then no answer, whatever the link probability says.
+        """
+        return self.p_value < 1e-3
 
     @property
     def probability(self) -> float:
@@ -1051,6 +1074,7 @@ class ContactLocalizer:
             MappingProxyType({k: fits[k].chi2 for k in names}),
             MappingProxyType({k: float(p) for k, p in zip(names, prob, strict=True)}),
             ratio, margin, top.point_spread, MappingProxyType(fits), t, valid,
+            len(P.tw) - top.n_parameters,
         )  # fmt: skip
 
 
