@@ -5,6 +5,8 @@ import pytest
 MODULES = [
     "forcesense",
     "forcesense.errors",
+    "forcesense.learned.features",
+    "forcesense.learned.dataset",
     "forcesense.spatial",
     "forcesense.units",
     "forcesense.io",

@@ -1,0 +1,1 @@
+"""Learned (model-free and hybrid) wrench and external-torque estimators."""
