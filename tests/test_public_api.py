@@ -7,6 +7,7 @@ MODULES = [
     "forcesense.errors",
     "forcesense.learned.features",
     "forcesense.learned.dataset",
+    "forcesense.learned.generate",
     "forcesense.spatial",
     "forcesense.units",
     "forcesense.io",
