@@ -8,6 +8,7 @@ MODULES = [
     "forcesense.learned.features",
     "forcesense.learned.dataset",
     "forcesense.learned.generate",
+    "forcesense.learned.ood",
     "forcesense.spatial",
     "forcesense.units",
     "forcesense.io",

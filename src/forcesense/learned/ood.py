@@ -1,0 +1,152 @@
+"""Knowing when a learned estimator does not know: is an input like the training data?
+
+A network trained on one part of the state space extrapolates silently elsewhere. Two
+independent signals tell such inputs apart, and a learned estimator reports both:
+
+* **Feature density** (:class:`InputDistribution`): the training features are standardized and
+  rotated onto their principal axes (those carrying 1 − 10⁻⁶ of the variance; the rest, if any,
+  is measured as a residual), and an input's score is its squared Mahalanobis distance
+
+      D²(x) = Σ_i (u_i·(x − μ))² / λ_i + |residual|² / λ_floor
+
+  A sample whose D² exceeds the ``quantile`` (default 0.999) of the training samples' own D²,
+  times ``margin``, is flagged out of distribution. Deterministic, cheap (one d × d product).
+  Features that the training data never varied (constant columns) count through the residual
+  with a small variance floor, so a change in them is flagged.
+* **Ensemble disagreement**: members trained from different seeds agree where data constrained
+  them and spread elsewhere (the learned estimators give this std with every estimate).
+
+Units: the features' own (the scores are dimensionless).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from forcesense._validate import FloatArray, as_float_array
+from forcesense.errors import InputError, ShapeError
+
+__all__ = ["InputDistribution"]
+
+_VAR_KEPT = 1.0 - 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class InputDistribution:
+    """A Gaussian summary of training features with an out-of-distribution threshold.
+
+    Build with :meth:`fit`. Attributes (arrays read-only):
+        mean, scale: (d,) per-feature mean and std of the training data (std floor 1e-12).
+        axes: (r, d) principal axes of the standardized data. variances: (r,) their variances.
+        floor: variance assumed for directions outside the axes [-].
+        threshold: D² above which a sample is flagged [-].
+        quantile, margin: how the threshold was set (``quantile`` of the training D², times
+            ``margin``).
+    """
+
+    mean: FloatArray
+    scale: FloatArray
+    axes: FloatArray
+    variances: FloatArray
+    floor: float
+    threshold: float
+    quantile: float
+    margin: float
+
+    @classmethod
+    def fit(cls, X: ArrayLike, *, quantile: float = 0.999, margin: float = 1.5
+            ) -> InputDistribution:  # fmt: skip
+        """Fit the distribution of training features X (N, d), N > d recommended.
+
+        Raises:
+            ShapeError: X not (N ≥ 2, d ≥ 1). NonFiniteError: NaN or Inf. InputError: a
+                quantile outside (0, 1) or a margin below 1.
+        """
+        A = as_float_array(X, "X", ndim=2)
+        if len(A) < 2 or A.shape[1] < 1:
+            raise ShapeError(f"X must be (N ≥ 2, d ≥ 1), got {A.shape}", field="X")
+        if not 0.0 < quantile < 1.0:
+            raise InputError(f"quantile must be in (0, 1), got {quantile!r}", field="quantile")
+        if not margin >= 1.0:
+            raise InputError(f"margin must be ≥ 1, got {margin!r}", field="margin")
+        mean = A.mean(axis=0)
+        scale = np.maximum(A.std(axis=0), 1e-12)
+        Z = (A - mean) / scale
+        _, s, Vt = np.linalg.svd(Z, full_matrices=False)
+        var = s**2 / (len(Z) - 1)
+        total = float(var.sum())
+        r = int(np.searchsorted(np.cumsum(var), _VAR_KEPT * total) + 1) if total > 0 else 0
+        r = min(max(r, 1 if total > 0 else 0), len(var))
+        axes, variances = Vt[:r], np.maximum(var[:r], 1e-300)
+        floor = max(float(variances.min()) * 1e-2 if r else 1e-6, 1e-12)
+        d2 = cls._score(Z, axes, variances, floor)
+        threshold = float(np.quantile(d2, quantile)) * margin
+        for a in (mean, scale, axes, variances):
+            a.setflags(write=False)
+        return cls(mean, scale, axes, variances, floor, threshold, float(quantile), float(margin))
+
+    @staticmethod
+    def _score(Z: FloatArray, axes: FloatArray, variances: FloatArray, floor: float
+               ) -> FloatArray:  # fmt: skip
+        proj = Z @ axes.T
+        resid = np.einsum("nd,nd->n", Z, Z) - np.einsum("nr,nr->n", proj, proj)
+        return np.einsum("nr,r->n", proj**2, 1.0 / variances) + np.maximum(resid, 0.0) / floor
+
+    @property
+    def size(self) -> int:
+        """Feature count d."""
+        return len(self.mean)
+
+    def score(self, X: ArrayLike) -> FloatArray:
+        """D² of each row of X (N, d) or of one (d,) vector (returned as (1,)) [-].
+
+        Raises:
+            ShapeError: another feature count. NonFiniteError: NaN or Inf.
+        """
+        A = as_float_array(X, "X", ndim=(1, 2))
+        if A.ndim == 1:
+            A = A[None]
+        if A.shape[1] != self.size:
+            raise ShapeError(f"X has {A.shape[1]} features; the distribution was fitted on "
+                             f"{self.size}", field="X")  # fmt: skip
+        return self._score((A - self.mean) / self.scale, self.axes, self.variances, self.floor)
+
+    def flag(self, X: ArrayLike) -> np.ndarray:
+        """(N,) True where a row of X lies outside the training distribution."""
+        return self.score(X) > self.threshold
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Plain arrays for storage beside a model (:meth:`from_arrays` reads them)."""
+        return {"ood_mean": np.asarray(self.mean), "ood_scale": np.asarray(self.scale),
+                "ood_axes": np.asarray(self.axes), "ood_variances": np.asarray(self.variances),
+                "ood_params": np.array([self.floor, self.threshold, self.quantile,
+                                        self.margin])}  # fmt: skip
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray] | object) -> InputDistribution:
+        """Rebuild from :meth:`to_arrays` (a dict or an ``np.load`` result).
+
+        Raises:
+            InputError: missing or inconsistent arrays.
+        """
+        keys = ("ood_mean", "ood_scale", "ood_axes", "ood_variances", "ood_params")
+        try:
+            got = {k: np.asarray(arrays[k], dtype=np.float64) for k in keys}  # type: ignore[index]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"out-of-distribution arrays missing or bad: {exc}",
+                             field="ood") from None  # fmt: skip
+        d = len(got["ood_mean"])
+        ok = (got["ood_scale"].shape == (d,) and got["ood_axes"].ndim == 2
+              and got["ood_axes"].shape[1] == d and got["ood_variances"].shape
+              == (len(got["ood_axes"]),) and got["ood_params"].shape == (4,)
+              and all(np.all(np.isfinite(v)) for v in got.values()))  # fmt: skip
+        if not ok:
+            raise InputError("out-of-distribution arrays are inconsistent", field="ood")
+        floor, threshold, quantile, margin = (float(x) for x in got["ood_params"])
+        for k in keys[:4]:
+            got[k].setflags(write=False)
+        return cls(got["ood_mean"], got["ood_scale"], got["ood_axes"], got["ood_variances"],
+                   floor, threshold, quantile, margin)  # fmt: skip
