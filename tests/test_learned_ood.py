@@ -27,8 +27,10 @@ def test_flags_a_shifted_set_and_few_held_out_samples():
     X = data(rng, 200)
     X[:, -1] += 0.5
     assert dist.flag(X).all()
-    # a sample off the data's low-dimensional structure, with every feature in range
-    off = data(rng, 200) + 0.5 * rng.normal(size=(200, 12)) * np.r_[np.ones(11), 0.0]
+    # off the data's low-dimensional structure: each feature moved by 1.5 of its stds, in
+    # random signs (within the range of any one feature, not of their relations)
+    sd = dist.scale * np.r_[np.ones(11), 0.0]
+    off = data(rng, 200) + 1.5 * sd * rng.choice([-1.0, 1.0], size=(200, 12))
     assert dist.flag(off).mean() > 0.9
     assert dist.score(X[0]).shape == (1,)
 

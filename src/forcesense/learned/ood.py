@@ -3,16 +3,20 @@
 A network trained on one part of the state space extrapolates silently elsewhere. Two
 independent signals tell such inputs apart, and a learned estimator reports both:
 
-* **Feature density** (:class:`InputDistribution`): the training features are standardized and
-  rotated onto their principal axes (those carrying 1 − 10⁻⁶ of the variance; the rest, if any,
-  is measured as a residual), and an input's score is its squared Mahalanobis distance
+* **Feature density** (:class:`InputDistribution`): the training features are standardized
+  (z = (x − μ)/σ) and rotated onto the principal axes u_i of their correlation, and an input's
+  score is its squared Mahalanobis distance with the variances floored,
 
-      D²(x) = Σ_i (u_i·(x − μ))² / λ_i + |residual|² / λ_floor
+      D²(x) = Σ_i (u_i·z)² / max(λ_i, ``min_variance``)
 
   A sample whose D² exceeds the ``quantile`` (default 0.999) of the training samples' own D²,
   times ``margin``, is flagged out of distribution. Deterministic, cheap (one d × d product).
-  Features that the training data never varied (constant columns) count through the residual
-  with a small variance floor, so a change in them is flagged.
+  The floor (default 0.1 of a feature's variance) matters: the signals of one robot are
+  tightly related (the currents follow the gravity torques of q, through that robot's masses),
+  and without it every held-out recording of the same workspace, with its own small mismatch
+  and noise, left those thin directions and was flagged (on the Panda twin: 100 % of held-out
+  samples at a floor of 10⁻², 0.3 % at 0.1, with the other half of the workspace still 100 %
+  flagged). A feature the training data never varied (σ ≈ 0) is flagged on any change.
 * **Ensemble disagreement**: members trained from different seeds agree where data constrained
   them and spread elsewhere (the learned estimators give this std with every estimate).
 
@@ -31,8 +35,6 @@ from forcesense.errors import InputError, ShapeError
 
 __all__ = ["InputDistribution"]
 
-_VAR_KEPT = 1.0 - 1e-6
-
 
 @dataclass(frozen=True, eq=False)
 class InputDistribution:
@@ -40,8 +42,9 @@ class InputDistribution:
 
     Build with :meth:`fit`. Attributes (arrays read-only):
         mean, scale: (d,) per-feature mean and std of the training data (std floor 1e-12).
-        axes: (r, d) principal axes of the standardized data. variances: (r,) their variances.
-        floor: variance assumed for directions outside the axes [-].
+        axes: (d, d) principal axes of the standardized data (rows). variances: (d,) their
+            variances, floored at ``floor``.
+        floor: the variance floor (``min_variance``) [-].
         threshold: D² above which a sample is flagged [-].
         quantile, margin: how the threshold was set (``quantile`` of the training D², times
             ``margin``).
@@ -57,13 +60,19 @@ class InputDistribution:
     margin: float
 
     @classmethod
-    def fit(cls, X: ArrayLike, *, quantile: float = 0.999, margin: float = 1.5
-            ) -> InputDistribution:  # fmt: skip
+    def fit(cls, X: ArrayLike, *, quantile: float = 0.999, margin: float = 1.5,
+            min_variance: float = 0.1) -> InputDistribution:  # fmt: skip
         """Fit the distribution of training features X (N, d), N > d recommended.
+
+        Args:
+            X: training features.
+            quantile: of the training D² that sets the threshold, in (0, 1).
+            margin: factor on that quantile, ≥ 1.
+            min_variance: floor of the principal variances, in (0, 1] (module docstring).
 
         Raises:
             ShapeError: X not (N ≥ 2, d ≥ 1). NonFiniteError: NaN or Inf. InputError: a
-                quantile outside (0, 1) or a margin below 1.
+                quantile, margin or floor out of range.
         """
         A = as_float_array(X, "X", ndim=2)
         if len(A) < 2 or A.shape[1] < 1:
@@ -72,16 +81,16 @@ class InputDistribution:
             raise InputError(f"quantile must be in (0, 1), got {quantile!r}", field="quantile")
         if not margin >= 1.0:
             raise InputError(f"margin must be ≥ 1, got {margin!r}", field="margin")
+        if not 0.0 < min_variance <= 1.0:
+            raise InputError(f"min_variance must be in (0, 1], got {min_variance!r}",
+                             field="min_variance")  # fmt: skip
         mean = A.mean(axis=0)
         scale = np.maximum(A.std(axis=0), 1e-12)
         Z = (A - mean) / scale
-        _, s, Vt = np.linalg.svd(Z, full_matrices=False)
-        var = s**2 / (len(Z) - 1)
-        total = float(var.sum())
-        r = int(np.searchsorted(np.cumsum(var), _VAR_KEPT * total) + 1) if total > 0 else 0
-        r = min(max(r, 1 if total > 0 else 0), len(var))
-        axes, variances = Vt[:r], np.maximum(var[:r], 1e-300)
-        floor = max(float(variances.min()) * 1e-2 if r else 1e-6, 1e-12)
+        w, V = np.linalg.eigh(Z.T @ Z / (len(Z) - 1))
+        axes = np.ascontiguousarray(V.T)
+        floor = float(min_variance)
+        variances = np.maximum(w, floor)
         d2 = cls._score(Z, axes, variances, floor)
         threshold = float(np.quantile(d2, quantile)) * margin
         for a in (mean, scale, axes, variances):
@@ -92,8 +101,7 @@ class InputDistribution:
     def _score(Z: FloatArray, axes: FloatArray, variances: FloatArray, floor: float
                ) -> FloatArray:  # fmt: skip
         proj = Z @ axes.T
-        resid = np.einsum("nd,nd->n", Z, Z) - np.einsum("nr,nr->n", proj, proj)
-        return np.einsum("nr,r->n", proj**2, 1.0 / variances) + np.maximum(resid, 0.0) / floor
+        return np.einsum("nr,r->n", proj**2, 1.0 / np.maximum(variances, floor))
 
     @property
     def size(self) -> int:
