@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from forcesense import __version__
-from forcesense.cli import demo, estimate, ftsensor, identify, netft, robots, simulate
+from forcesense.cli import demo, estimate, ftsensor, identify, learn, netft, robots, simulate
 from forcesense.errors import ForcesenseError
 
 
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     identify.register(sub)
     simulate.register(sub)
     estimate.register(sub)
+    learn.register(sub)
     demo.register(sub)
     return parser
 

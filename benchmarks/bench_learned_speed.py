@@ -1,0 +1,137 @@
+"""Benchmark: learned estimator speed, inference per sample and training on a million samples.
+
+Inference: one feature vector of the Panda (x = [i, q, q̇, q̈], 28 values) through a 64×64
+tanh MLP to τ_ext (7 values), one sample per call on one core: the pure-NumPy path
+(:class:`~forcesense.learned.export.NumpyMLP`), ONNX Runtime
+(:class:`~forcesense.learned.export.OnnxEstimator`, one thread) and, as the baseline, the
+same network in PyTorch (``torch.no_grad``, one thread). Median and 99th percentile of
+10,000 calls (quick: 1,000).
+
+Training: one complete :func:`~forcesense.learned.train.train` run of an MLP (64×64, batch
+1024, at most 20 epochs, early stopping with patience 3, a validation pass of 100,000
+samples per epoch, 2 threads) on 1,000,000 synthetic samples with a known smooth 28 → 7
+mapping (the time does not depend on where the samples come from): its wall time, epochs
+and validation RMSE (quick: 20,000 samples, 2 epochs).
+
+Targets (issue 8): inference ≤ 20 µs per sample; training on one million samples ≤ 5 minutes
+on this 2-core machine.
+
+Usage::
+
+    python benchmarks/bench_learned_speed.py [--quick] [--seed N] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from forcesense.learned.export import NumpyMLP, OnnxEstimator, export_onnx
+from forcesense.learned.models import MLPConfig
+from forcesense.learned.train import TrainConfig, train
+
+D_IN, D_OUT = 28, 7
+
+
+def mapping(X: np.ndarray) -> np.ndarray:
+    """A smooth known 28 → 7 mapping."""
+    W = np.random.default_rng(0).normal(size=(D_IN, D_OUT)) / np.sqrt(D_IN)
+    return np.tanh(X @ W) + 0.1 * np.sin(X[:, :D_OUT])
+
+
+def timed(fn: Any, x: np.ndarray, n: int) -> dict[str, float]:
+    for _ in range(200):
+        fn(x)
+    ts = np.empty(n)
+    for i in range(n):
+        t0 = time.perf_counter()
+        fn(x)
+        ts[i] = time.perf_counter() - t0
+    return {"median_us": 1e6 * float(np.median(ts)), "p99_us": 1e6 * float(np.percentile(ts, 99))}
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="1,000 calls, 20,000 samples")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--seed", type=int, default=0, help="seed of the data and the network")
+    args = p.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(1)
+    t_start = time.perf_counter()
+    rng = np.random.default_rng(args.seed + 1)
+    n_train = 20_000 if args.quick else 1_000_000
+    X = rng.normal(size=(n_train, D_IN))
+    Y = mapping(X)
+    Xv = rng.normal(size=(max(n_train // 10, 1000), D_IN))
+    Yv = mapping(Xv)
+    epochs = 2 if args.quick else 20
+    cfg = TrainConfig(epochs=epochs, batch_size=1024, patience=3, seed=args.seed, threads=2)
+    per_epoch: list[float] = []
+    last = [time.perf_counter()]
+
+    def progress(epoch: int, train_loss: float, val_loss: float) -> None:
+        now = time.perf_counter()
+        per_epoch.append(now - last[0])
+        last[0] = now
+
+    t0 = time.perf_counter()
+    result = train(X, Y, Xv, Yv, MLPConfig(hidden=(64, 64)), cfg, progress=progress)
+    t_train = time.perf_counter() - t0
+    epoch_s = float(np.median(per_epoch)) if per_epoch else t_train / epochs
+    rmse = float(np.sqrt(np.mean((result.predict(Xv) - Yv) ** 2)))
+    calls = 1000 if args.quick else 10_000
+    x = rng.normal(size=D_IN)
+    numpy_mlp = NumpyMLP.from_result(result)
+    with tempfile.TemporaryDirectory() as tmp:
+        onnx = OnnxEstimator.load(export_onnx(result, Path(tmp) / "m.onnx", metadata={}))
+    net = result.model
+    xt = torch.from_numpy(((x - result.x_mean) / result.x_std).astype(np.float32))[None]
+
+    def torch_call(_: np.ndarray) -> Any:
+        with torch.no_grad():
+            return net(xt)
+
+    inference = {"numpy": timed(numpy_mlp, x, calls), "onnxruntime": timed(onnx, x, calls),
+                 "torch_baseline": timed(torch_call, x, calls)}  # fmt: skip
+    out: dict[str, Any] = {
+        "inference": inference,
+        "training": {"samples": n_train, "epochs_run": len(result.history),
+                     "seconds": t_train, "seconds_per_epoch": epoch_s,
+                     "validation_rmse": rmse, "target_std": float(Yv.std())},
+        "agreement_numpy_torch": float(np.max(np.abs(numpy_mlp.predict(Xv[:100])
+                                                     - result.predict(Xv[:100])))),
+    }  # fmt: skip
+    best = min(inference["numpy"]["median_us"], inference["onnxruntime"]["median_us"])
+    out["pass"] = {"inference_20us": best <= 20.0,
+                   "training_5min": t_train <= 300.0}  # fmt: skip
+    out["seconds"] = time.perf_counter() - t_start
+    if args.json:
+        print(json.dumps(out, indent=1))
+        return out
+    ok = {True: "PASS", False: "FAIL"}
+    print(f"Learned estimator speed: MLP 64×64 tanh, {D_IN} → {D_OUT}, one core per call")
+    print(f"  {'inference, one sample':<26}{'median µs':>11}{'p99 µs':>9}")
+    for key, label in (("numpy", "NumPy"), ("onnxruntime", "ONNX Runtime"),
+                       ("torch_baseline", "PyTorch (baseline)")):  # fmt: skip
+        r = inference[key]
+        print(f"  {label:<26}{r['median_us']:>11.1f}{r['p99_us']:>9.1f}")
+    print(f"  target ≤ 20 µs: {ok[out['pass']['inference_20us']]}")
+    t = out["training"]
+    print(f"\n  training on {t['samples']:,} samples (batch 1024, 2 threads): "
+          f"{t['epochs_run']} epochs in {t['seconds']:.1f} s ({t['seconds_per_epoch']:.1f} s "
+          f"per epoch; target ≤ 300 s: {ok[out['pass']['training_5min']]}); validation RMSE "
+          f"{t['validation_rmse']:.4f} (target std {t['target_std']:.3f})")  # fmt: skip
+    print(f"\n({out['seconds']:.1f} s)")
+    return out
+
+
+if __name__ == "__main__":
+    main()
