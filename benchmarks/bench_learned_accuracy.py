@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     base = model_based_tau_ext(robot, recs)
     spec = FeatureSpec.for_recording(recs[0], SIGNALS)
     tcfg = TrainConfig(epochs=8 if args.quick else 150, patience=3 if args.quick else 12,
-                       batch_size=512, seed=args.seed)  # fmt: skip
+                       batch_size=1024, seed=args.seed)  # fmt: skip
     model = MLPConfig(hidden=(128, 128))
     members = 2 if args.quick else 3
     fits: dict[str, Any] = {}

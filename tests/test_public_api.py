@@ -5,6 +5,7 @@ import pytest
 MODULES = [
     "forcesense",
     "forcesense.errors",
+    "forcesense.learned",
     "forcesense.learned.features",
     "forcesense.learned.dataset",
     "forcesense.learned.generate",
