@@ -1,20 +1,25 @@
 """Benchmark: learned end-effector force on the Panda twin, pure and hybrid vs model-based.
 
 Data (:func:`forcesense.learned.generate.generate`): the MuJoCo twin of the Panda with every
-link's mass scaled by U(0.9, 1.1) and its centre of mass moved by up to 5 mm (a different
-robot per recording), unmodelled joint friction (0.5 N·m Coulomb, 0.2 N·m·s/rad viscous),
+link's mass scaled by U(0.9, 1.1) and its centre of mass moved by up to 5 mm (one robot, the
+same in every recording: the robot the estimators are trained for), unmodelled joint
+friction (0.5 N·m Coulomb, 0.2 N·m·s/rad viscous),
 sensor noise, random smooth motion (30 % of the speed limits) and random pushes of 3–30 N on
 the hand (0.5–2 s each, 0.3 per second). Recordings are split by recording: 60 % train, 20 %
 validation (early stopping), 20 % held-out test.
 
-Estimators, each scored by the end-effector force it implies (τ → W at the hand by
-least squares τ = J_handᵀ·W, :func:`forcesense.sensorless.contact.end_effector_wrench`)
-against the true contact force, on the held-out recordings:
+Estimators of the force on the hand (world axes), scored against the true contact force on
+the held-out recordings:
 
 * model-based (the baseline): the momentum observer (K_O = 50 /s) from the motor currents
-  through the nominal drive, with the nominal (mismatched, frictionless) model;
-* pure: an MLP ensemble x = [i, q, q̇, q̈] → τ_ext (the seed course's W = NN(x));
-* hybrid: the same network trained on τ_ext − model-based, added to the model-based estimate.
+  through the nominal drive, with the nominal (mismatched, frictionless) model, its τ̂_ext
+  mapped to the hand's wrench by least squares τ = J_handᵀ·W;
+* pure: an MLP ensemble x = [i, q, q̇, q̈] → force (the seed course's W = NN(x)), trained on
+  the true force (``make_training_set(..., target="custom")``);
+* hybrid: the same network trained on τ_ext − τ̂_ext (joint space, where the model's misses
+  are simple: friction per joint, the mass error's torques), added to τ̂_ext at run time and
+  mapped to the hand like the baseline. (Trained on the force residual instead, it reaches
+  3.29 N against 1.81 N: the joint-space residual is the easier function.)
 
 Targets (issue 8): hybrid force RMSE ≤ ½ of the model-based one; pure ≤ 1.0 N.
 
@@ -46,21 +51,19 @@ HAND = "panda_hand"
 
 
 def hand_forces(robot: Any, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """(N, 3) force at the hand [N], world axes, from τ_ext rows by least squares."""
-    out = np.empty((len(q), 3))
-    for k in range(len(q)):
-        J = robot.point_jacobian(q[k], HAND, np.zeros(3))  # (6, nv) [v; ω] of the hand origin
-        w = np.linalg.lstsq(J.T, tau[k], rcond=None)[0]
-        out[k] = w[:3]
-    return out
+    """(N, 3) force at the hand [N], world axes, from τ_ext rows: τ = Jᵀ·W by least squares."""
+    J = np.stack([robot.point_jacobian(qk, HAND, np.zeros(3)) for qk in q])  # (N, 6, nv)
+    A = np.einsum("nij,nkj->nik", J, J)  # J·Jᵀ
+    W = np.linalg.solve(A, np.einsum("nij,nj->ni", J, tau)[:, :, None])[:, :, 0]
+    return W[:, :3]
 
 
-def true_forces(rec: Any, k: np.ndarray) -> np.ndarray:
-    """(len(k), 3) total true contact force on the hand [N], world axes."""
+def true_forces(rec: Any) -> np.ndarray:
+    """(N, 3) total true contact force on the hand [N], world axes."""
     f = np.zeros((len(rec), 3))
     for c in rec.contacts:
         f += np.where(np.asarray(c.active)[:, None], c.force_in_world, 0.0)
-    return f[k]
+    return f
 
 
 def rmse(e: np.ndarray) -> float:
@@ -80,7 +83,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     recs = generate(cfg, n, seed=1000 * args.seed, workers=args.workers)
     t_gen = time.perf_counter() - t0
     robot = load_robot("panda")
-    base = model_based_tau_ext(robot, recs)
+    tau_model = model_based_tau_ext(robot, recs)
+    base = [hand_forces(robot, np.asarray(r.q), t) for r, t in zip(recs, tau_model, strict=True)]
+    truth = [true_forces(r) for r in recs]
     spec = FeatureSpec.for_recording(recs[0], SIGNALS)
     tcfg = TrainConfig(epochs=8 if args.quick else 150, patience=3 if args.quick else 12,
                        batch_size=1024, seed=args.seed)  # fmt: skip
@@ -89,35 +94,40 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     fits: dict[str, Any] = {}
     t1 = time.perf_counter()
     for kind in ("pure", "hybrid"):
-        data = make_training_set(recs, spec, "tau_ext", base=base if kind == "hybrid" else None)
+        if kind == "pure":
+            data = make_training_set(recs, spec, "custom", custom=truth,
+                                     target_names=("fx", "fy", "fz"))  # fmt: skip
+        else:
+            data = make_training_set(recs, spec, "tau_ext", base=tau_model)
         tr, va, te = split_by_recording(data, (0.6, 0.2, 0.2), seed=args.seed)
         est = LearnedEstimator.fit(tr, va, model=model, config=tcfg, n_members=members)
         fits[kind] = (est, te, len(tr))
     t_fit = time.perf_counter() - t1
     test_ids = sorted(set(fits["hybrid"][1].recording.tolist()))
     errs: dict[str, list[np.ndarray]] = {"model_based": [], "pure": [], "hybrid": []}
-    tau_err: dict[str, list[np.ndarray]] = {k: [] for k in errs}
+    contact: list[np.ndarray] = []
     ood = []
     for i in test_ids:
         rec = recs[i]
         k = spec.build(rec)[1]
-        q = np.asarray(rec.q)[k]
-        truth_tau = np.asarray(rec.tau_ext)[k]
-        f_true = true_forces(rec, k)
-        est_h = fits["hybrid"][0].estimate(rec, base=base[i])
+        f_true = truth[i][k]
+        est_h = fits["hybrid"][0].estimate(rec, base=tau_model[i])
+        f_h = hand_forces(robot, np.asarray(rec.q)[k], est_h.value)
         est_p = fits["pure"][0].estimate(rec)
         ood.append(est_p.ood)
-        for key, tau in (("model_based", base[i][k]), ("pure", est_p.value),
-                         ("hybrid", est_h.value)):  # fmt: skip
-            errs[key].append(hand_forces(robot, q, tau) - f_true)
-            tau_err[key].append(tau - truth_tau)
+        for key, f in (("model_based", base[i][k]), ("pure", est_p.value),
+                       ("hybrid", f_h)):  # fmt: skip
+            errs[key].append(f - f_true)
+        contact.append(np.linalg.norm(f_true, axis=1) > 0)
     res = {k: rmse(np.vstack(v)) for k, v in errs.items()}
-    res_tau = {k: float(np.sqrt(np.mean(np.vstack(v) ** 2))) for k, v in tau_err.items()}
+    on = np.concatenate(contact)
+    res_contact = {k: rmse(np.vstack(v)[on]) if on.any() else None for k, v in errs.items()}
     out: dict[str, Any] = {
         "recordings": n, "duration_s": duration,
         "samples_train": fits["hybrid"][2],
         "test_recordings": test_ids, "members": members, "hidden": list(model.hidden),
-        "force_rmse_N": res, "tau_rmse_Nm": res_tau,
+        "force_rmse_N": res, "force_rmse_in_contact_N": res_contact,
+        "contact_share": float(on.mean()),
         "hybrid_over_model_based": res["hybrid"] / res["model_based"],
         "ood_rate_test": float(np.mean(np.concatenate(ood))),
         "seconds": {"generate": t_gen, "fit": t_fit, "total": time.perf_counter() - t0},
@@ -132,11 +142,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
           "pushes of 3-30 N on the hand)")  # fmt: skip
     print(f"{n} recordings of {duration:g} s, split by recording 60/20/20; held-out "
           f"recordings {test_ids}; MLP {model.hidden} × {members} members\n")  # fmt: skip
-    print(f"  {'estimator':<34}{'force RMSE [N]':>15}{'τ RMSE [N·m]':>14}")
+    print(f"  {'estimator':<34}{'force RMSE [N]':>15}{'in contact':>12}")
     labels = (("model_based", "model-based (observer, currents)"), ("pure", "pure network"),
               ("hybrid", "hybrid (observer + network)"))  # fmt: skip
     for key, label in labels:
-        print(f"  {label:<34}{res[key]:>15.3f}{res_tau[key]:>14.3f}")
+        c = res_contact[key]
+        print(f"  {label:<34}{res[key]:>15.3f}" + (f"{c:>12.3f}" if c is not None else
+                                                     f"{'n/a':>12}"))  # fmt: skip
     print(f"\n  hybrid / model-based = {out['hybrid_over_model_based']:.3f}   target ≤ 0.5: "
           f"{ok[out['pass']['hybrid_half']]}")  # fmt: skip
     print(f"  pure network {res['pure']:.3f} N   target ≤ 1.0 N: {ok[out['pass']['pure_1N']]}")

@@ -130,3 +130,18 @@ def test_splits_keep_recordings_and_time_blocks_apart():
         split_in_time(data, (0.5, 0.5, 0.5))
     with pytest.raises(InputError, match="cannot fill"):
         split_by_recording(make_training_set(recs[:2], spec))
+
+
+def test_custom_targets():
+    recs = [recording(s) for s in range(2)]
+    spec = FeatureSpec("toy", JOINTS, ("q",))
+    force = [np.c_[r.q[:, :2], -r.q[:, 2]] for r in recs]
+    data = make_training_set(recs, spec, "custom", custom=force, target_names=("a", "b", "c"))
+    assert data.target_names == ("a", "b", "c") and np.array_equal(data.Y[:200], force[0])
+    with pytest.raises(InputError, match="target_names"):
+        make_training_set(recs, spec, "custom", custom=force)
+    with pytest.raises(InputError, match="custom="):
+        make_training_set(recs, spec, "tau_ext", custom=force, target_names=("a", "b", "c"))
+    with pytest.raises(InputError):
+        make_training_set(recs, spec, "custom", custom=[f[:, :2] for f in force],
+                          target_names=("a", "b", "c"))  # fmt: skip

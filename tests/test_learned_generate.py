@@ -57,3 +57,15 @@ def test_half_workspace_and_bad_settings():
         generate(CFG, 1, workers=0)
     with pytest.raises(InputError):
         generate("panda", 1)  # type: ignore[arg-type]
+
+
+def test_one_robot_by_default_or_a_new_one_per_recording():
+    cfg = GenerationConfig(duration=1.0, contact_rate=0.0)
+    a, b = generate_one(cfg, 1), generate_one(cfg, 2)
+    assert a.metadata["mismatch"] == b.metadata["mismatch"]  # robot_seed=0: the same robot
+    assert not np.array_equal(a.q, b.q)  # different trajectories
+    rnd = GenerationConfig(duration=1.0, contact_rate=0.0, robot_seed=None)
+    c, d = generate_one(rnd, 1), generate_one(rnd, 2)
+    assert c.metadata["mismatch"] != d.metadata["mismatch"]
+    with pytest.raises(InputError):
+        GenerationConfig(robot_seed=-1)

@@ -35,6 +35,17 @@ def test_flags_a_shifted_set_and_few_held_out_samples():
     assert dist.score(X[0]).shape == (1,)
 
 
+def test_a_shift_in_one_feature_beyond_its_range_is_flagged():
+    """One of 12 features moved past its training range: D² alone may stay under its
+    threshold, the range test catches it."""
+    rng = np.random.default_rng(5)
+    dist = InputDistribution.fit(data(rng, 3000))
+    X = data(rng, 500)
+    X[:, 3] = dist.upper[3] + 0.6 * dist.scale[3] + rng.uniform(0, 0.5, 500) * dist.scale[3]
+    assert dist.outside_range(X).all() and dist.flag(X).all()
+    assert not dist.outside_range(data(rng, 500)).mean() > 0.01
+
+
 def test_round_trip_and_bad_inputs():
     rng = np.random.default_rng(2)
     dist = InputDistribution.fit(data(rng, 500))

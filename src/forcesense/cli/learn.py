@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -150,12 +151,17 @@ def run_train(args: argparse.Namespace) -> int:
     model = MLPConfig(hidden=hidden, activation=args.activation)
     cfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, seed=args.seed)
 
-    def progress(epoch: int, train_loss: float, val_loss: float) -> None:
-        if not args.quiet and not args.json and (epoch % 10 == 0):
-            print(f"  epoch {epoch:4d}: train {train_loss:.4f}, validation {val_loss:.4f}")
+    def progress(member: int, epoch: int, train_loss: float, val_loss: float) -> None:
+        if not args.quiet and not args.json:
+            sys.stderr.write(f"\rmember {member + 1}/{args.members} epoch {epoch + 1:4d}/"
+                             f"{args.epochs}: train {train_loss:.4f}, validation "
+                             f"{val_loss:.4f}   ")  # fmt: skip
+            sys.stderr.flush()
 
     est = LearnedEstimator.fit(train, val, model=model, config=cfg, n_members=args.members,
                                checkpoint_dir=args.checkpoints, progress=progress)  # fmt: skip
+    if not args.quiet and not args.json:
+        sys.stderr.write("\n")
     path = est.save(args.output)
     onnx = [str(p) for p in est.export_onnx(args.onnx)] if args.onnx else []
     scores = _scores(est, test)

@@ -6,7 +6,9 @@ each row, the recording it came from and its time. Targets (``target=``):
 
 * ``"tau_ext"``: the true external joint torques ``Recording.tau_ext`` [N·m] (simulation);
 * ``"wrench"``: the F/T sensor's wrench ``Recording.wrench`` [N, N·m], [force; torque] in the
-  sensor's frame (``Recording.ft_frame``; every recording must use the same frame).
+  sensor's frame (``Recording.ft_frame``; every recording must use the same frame);
+* ``"custom"``: any (N, k) arrays given per recording (``custom=``, with ``target_names=``),
+  e.g. the true contact force at the end effector.
 
 **Hybrid.** With ``base=`` (one (N, k) array per recording: a model-based estimate of the same
 target, e.g. the momentum observer's τ̂_ext), Y is the residual truth − base: the network
@@ -36,7 +38,7 @@ from forcesense.recording import Recording
 
 __all__ = ["TARGETS", "TrainingSet", "make_training_set", "split_by_recording", "split_in_time"]
 
-TARGETS = ("tau_ext", "wrench")
+TARGETS = ("tau_ext", "wrench", "custom")
 _WRENCH_NAMES = ("fx", "fy", "fz", "tx", "ty", "tz")
 
 
@@ -94,14 +96,18 @@ def make_training_set(
     *,
     base: Sequence[ArrayLike] | None = None,
     tau_model: Sequence[ArrayLike] | None = None,
+    custom: Sequence[ArrayLike] | None = None,
+    target_names: Sequence[str] | None = None,
 ) -> TrainingSet:
     """Features and targets of ``recordings`` (see the module docstring).
 
     Args:
         recordings: one or more recordings of the spec's robot and joints.
         spec: which features.
-        target: ``"tau_ext"`` or ``"wrench"``.
+        target: ``"tau_ext"``, ``"wrench"`` or ``"custom"``.
         base: per recording, (N, k) model-based estimates of the target (hybrid), or None.
+        custom: per recording, the (N, k) targets of ``"custom"``.
+        target_names: the k names of a ``"custom"`` target.
         tau_model: per recording, (N, nv) model-based τ_ext when the spec uses ``tau_model``.
 
     Raises:
@@ -115,7 +121,14 @@ def make_training_set(
     if target not in TARGETS:
         raise InputError(f"target must be one of {', '.join(TARGETS)}, got {target!r}",
                          field="target")  # fmt: skip
-    for name, extra in (("base", base), ("tau_model", tau_model)):
+    if (target == "custom") != (custom is not None):
+        raise InputError('custom= goes with target="custom" (and target_names=)',
+                         field="custom")  # fmt: skip
+    if custom is not None:
+        if target_names is None or not all(isinstance(n, str) for n in target_names):
+            raise InputError("a custom target needs target_names= (one string per column)",
+                             field="target_names")  # fmt: skip
+    for name, extra in (("base", base), ("tau_model", tau_model), ("custom", custom)):
         if extra is not None and len(extra) != len(recs):
             raise InputError(f"{name} must hold one array per recording ({len(recs)}), got "
                              f"{len(extra)}", field=name)  # fmt: skip
@@ -126,14 +139,16 @@ def make_training_set(
     Xs, Ys, Bs, Ts, Rs, ts = [], [], [], [], [], []
     for i, rec in enumerate(recs):
         X, k = spec.build(rec, tau_model=None if tau_model is None else tau_model[i])
-        value = rec.tau_ext if target == "tau_ext" else rec.wrench
+        value = {"tau_ext": rec.tau_ext, "wrench": rec.wrench,
+                 "custom": None if custom is None else custom[i]}[target]  # fmt: skip
         if value is None:
             raise InputError(
                 f"recording {i} has no {target!r} target"
                 + (" (true τ_ext exists only in simulation)" if target == "tau_ext" else ""),
                 field="target",
             )
-        width = spec.nv if target == "tau_ext" else 6
+        width = {"tau_ext": spec.nv, "wrench": 6,
+                 "custom": len(target_names or ())}[target]  # fmt: skip
         truth = as_float_array(value, f"recording {i} {target}", shape=(len(rec), width))[k]
         Xs.append(X)
         Ts.append(truth)
@@ -145,7 +160,8 @@ def make_training_set(
             Ys.append(truth)
         Rs.append(np.full(len(k), i))
         ts.append(np.asarray(rec.t)[k])
-    names = spec.joint_names if target == "tau_ext" else _WRENCH_NAMES
+    names = {"tau_ext": spec.joint_names, "wrench": _WRENCH_NAMES,
+             "custom": tuple(target_names or ())}[target]  # fmt: skip
     frame = next(iter(frames)) if frames else None
     return TrainingSet(spec, target, tuple(names), frame, np.vstack(Xs), np.vstack(Ys),
                        np.vstack(Bs) if base is not None else None, np.vstack(Ts),

@@ -55,7 +55,8 @@ class LearnedEstimate:
     Attributes:
         value: the estimate (for a hybrid estimator: base + correction), target units.
         std: the ensemble's spread per component, target units (0 with one member).
-        ood: True where the input lies outside the training distribution.
+        ood: True where the input lies outside the training distribution (its D² above the
+            threshold, or a feature beyond the training range: :class:`InputDistribution`).
         score: the inputs' D² (:class:`~forcesense.learned.ood.InputDistribution`) [-].
         t: (N,) time stamps [s] when estimated from a recording, else None.
         index: (N,) the recording's sample index of each row, else None.
@@ -121,7 +122,7 @@ class LearnedEstimator:
         cls, train: TrainingSet, validation: TrainingSet, *, model: Any = None,
         config: Any = None, n_members: int = 5, bootstrap: bool = True,
         checkpoint_dir: str | os.PathLike[str] | None = None,
-        progress: Callable[[int, float, float], None] | None = None,
+        progress: Callable[[int, int, float, float], None] | None = None,
     ) -> LearnedEstimator:  # fmt: skip
         """Train an MLP ensemble on ``train`` (early stopping on ``validation``).
 
@@ -133,7 +134,8 @@ class LearnedEstimator:
             n_members: ensemble size (its spread is the uncertainty).
             bootstrap: members train on bootstrap resamples of the rows.
             checkpoint_dir: per-member checkpoints; a rerun resumes from them.
-            progress: called with (epoch, train loss, validation loss) for each member.
+            progress: called with (member, epoch, train loss, validation loss) after each
+                epoch.
 
         Raises:
             InputError: sets of different specs, targets or hybrid settings; a sequence
@@ -158,13 +160,8 @@ class LearnedEstimator:
             kwargs["checkpoint_dir"] = checkpoint_dir
         if progress is not None:
             kwargs["progress"] = progress
-        try:
-            results = train_ensemble(train.X, train.Y, validation.X, validation.Y, mcfg, tcfg,
-                                     **kwargs)  # fmt: skip
-        except TypeError:  # a train_ensemble without progress
-            kwargs.pop("progress", None)
-            results = train_ensemble(train.X, train.Y, validation.X, validation.Y, mcfg, tcfg,
-                                     **kwargs)  # fmt: skip
+        results = train_ensemble(train.X, train.Y, validation.X, validation.Y, mcfg, tcfg,
+                                 **kwargs)  # fmt: skip
         members = []
         for r in results:
             ws, bs, activation = _mlp_layers(r)
@@ -204,7 +201,8 @@ class LearnedEstimator:
         elif base is not None:
             raise InputError("base= is for hybrid estimators; this one is not", field="base")
         score = self.ood.score(A)
-        return LearnedEstimate(value, std, score > self.ood.threshold, score)
+        ood = (score > self.ood.threshold) | self.ood.outside_range(A)
+        return LearnedEstimate(value, std, ood, score)
 
     def estimate(self, recording: Recording, *, base: ArrayLike | None = None,
                  tau_model: ArrayLike | None = None) -> LearnedEstimate:  # fmt: skip

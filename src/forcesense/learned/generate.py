@@ -5,7 +5,8 @@ with its own seed: a random smooth joint reference (sums of sines inside the joi
 velocity limits), random contacts (a link, a touchable point on its mesh, a force pushing into
 the surface inside a 0.3 friction cone, a magnitude and a duration with smooth ramps), sensor
 noise, unmodelled joint friction and a model mismatch (every link's mass scaled by up to
-±``mass_mismatch``, centres of mass shifted by up to ``com_shift``), and a flange F/T sensor
+±``mass_mismatch``, centres of mass shifted by up to ``com_shift``: one robot for all
+recordings, drawn from ``robot_seed``, or a new one per recording), and a flange F/T sensor
 for the wrench target. Every recording carries the truth (``tau_ext``, ``contacts``) and its
 generation settings in ``metadata``.
 
@@ -47,6 +48,9 @@ class GenerationConfig:
         max_amplitude: cap on each joint's motion amplitude about the centre [rad].
         mass_mismatch: the twin's link masses are scaled by U(1 − m, 1 + m) [-].
         com_shift: the twin's centres of mass move by U(−s, s) per axis [m].
+        robot_seed: seed of that mismatch: one robot for every recording (the robot a model
+            is trained for; the default), or None: a new robot per recording (domain
+            randomization, a model for a family of robots).
         coulomb_friction: unmodelled Coulomb friction per joint [N·m].
         viscous_friction: unmodelled viscous friction per joint [N·m·s/rad].
         torque_noise: joint torque sensor noise std [N·m].
@@ -73,6 +77,7 @@ class GenerationConfig:
     current_noise: float = 0.01
     ft_noise: tuple[float, float] = (0.1, 0.005)
     encoder_counts: int = 2**18
+    robot_seed: int | None = 0
 
     def __post_init__(self) -> None:
         for key in ("duration", "dt", "velocity_fraction", "max_amplitude"):
@@ -96,6 +101,10 @@ class GenerationConfig:
             if not pair or not all(_finite(x) for x in v) or v[0] > v[1]:
                 raise InputError(f"{key} must be (min, max) with min ≤ max, got {v!r}",
                                  field=key)  # fmt: skip
+        rs = self.robot_seed
+        if rs is not None and (isinstance(rs, bool) or not isinstance(rs, int) or rs < 0):
+            raise InputError(f"robot_seed must be None or an integer ≥ 0, got {rs!r}",
+                             field="robot_seed")  # fmt: skip
         if self.force_range[0] <= 0 or self.contact_duration[0] < 0.2:
             raise InputError("forces must be > 0 N and contacts last ≥ 0.2 s",
                              field="force_range")  # fmt: skip
@@ -123,11 +132,12 @@ def generate_one(config: GenerationConfig, seed: int) -> Recording:
     robot = load_robot(cfg.robot)
     rng = np.random.default_rng(seed)
     links = robot.link_names
+    mrng = rng if cfg.robot_seed is None else np.random.default_rng([cfg.robot_seed, 7919])
     mism = ModelMismatch(
-        {k: float(s) for k, s in zip(links, rng.uniform(1 - cfg.mass_mismatch,
-                                                        1 + cfg.mass_mismatch, len(links)),
+        {k: float(s) for k, s in zip(links, mrng.uniform(1 - cfg.mass_mismatch,
+                                                         1 + cfg.mass_mismatch, len(links)),
                                      strict=True)},
-        {k: rng.uniform(-cfg.com_shift, cfg.com_shift, 3) for k in links},
+        {k: mrng.uniform(-cfg.com_shift, cfg.com_shift, 3) for k in links},
     )  # fmt: skip
     ee = ee_link(robot)
     sensors = SensorSuite(

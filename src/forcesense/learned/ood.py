@@ -11,12 +11,19 @@ independent signals tell such inputs apart, and a learned estimator reports both
 
   A sample whose D² exceeds the ``quantile`` (default 0.999) of the training samples' own D²,
   times ``margin``, is flagged out of distribution. Deterministic, cheap (one d × d product).
-  The floor (default 0.1 of a feature's variance) matters: the signals of one robot are
-  tightly related (the currents follow the gravity torques of q, through that robot's masses),
-  and without it every held-out recording of the same workspace, with its own small mismatch
-  and noise, left those thin directions and was flagged (on the Panda twin: 100 % of held-out
-  samples at a floor of 10⁻², 0.3 % at 0.1, with the other half of the workspace still 100 %
-  flagged). A feature the training data never varied (σ ≈ 0) is flagged on any change.
+  The floor (default 0.05 of a feature's variance) matters: the signals of one robot are
+  tightly related (the currents follow the gravity torques of q), and without it every
+  held-out recording of the same workspace, with its own noise and motion, left those thin
+  directions and was flagged; too high a floor hides a real shift. On the Panda twin (one
+  robot, joint 1 in one half of its range): held-out recordings 100 % flagged at a floor of
+  10⁻², 0.4 % at 0.05 with the other half of the workspace 100 % flagged, 0.4 % / 68 % at
+  0.1, 0.4 % / 6 % at 0.2 (``tests/test_learned_estimator.py``). A feature the training data
+  never varied (σ ≈ 0) is flagged on any change.
+* **Feature range**: a sample with any feature beyond the training data's range by more than
+  ``range_margin`` of that feature's std is flagged as well. The Mahalanobis test alone misses
+  a shift in one feature the dynamics do not see (the Panda's joint 1, the base yaw, moves
+  no gravity torque: a workspace half apart differs in q1 alone, and in 28 features one of
+  them at 4 σ stays under the D² threshold).
 * **Ensemble disagreement**: members trained from different seeds agree where data constrained
   them and spread elsewhere (the learned estimators give this std with every estimate).
 
@@ -48,6 +55,8 @@ class InputDistribution:
         threshold: D² above which a sample is flagged [-].
         quantile, margin: how the threshold was set (``quantile`` of the training D², times
             ``margin``).
+        lower, upper: (d,) the training range of each feature. range_margin: the tolerance
+            beyond it, in stds [-].
     """
 
     mean: FloatArray
@@ -58,10 +67,15 @@ class InputDistribution:
     threshold: float
     quantile: float
     margin: float
+    lower: FloatArray
+    upper: FloatArray
+    range_margin: float
 
     @classmethod
-    def fit(cls, X: ArrayLike, *, quantile: float = 0.999, margin: float = 1.5,
-            min_variance: float = 0.1) -> InputDistribution:  # fmt: skip
+    def fit(
+        cls, X: ArrayLike, *, quantile: float = 0.999, margin: float = 1.5,
+        min_variance: float = 0.05, range_margin: float = 0.5,
+    ) -> InputDistribution:  # fmt: skip
         """Fit the distribution of training features X (N, d), N > d recommended.
 
         Args:
@@ -69,6 +83,7 @@ class InputDistribution:
             quantile: of the training D² that sets the threshold, in (0, 1).
             margin: factor on that quantile, ≥ 1.
             min_variance: floor of the principal variances, in (0, 1] (module docstring).
+            range_margin: tolerance beyond each feature's training range [stds], ≥ 0.
 
         Raises:
             ShapeError: X not (N ≥ 2, d ≥ 1). NonFiniteError: NaN or Inf. InputError: a
@@ -84,8 +99,12 @@ class InputDistribution:
         if not 0.0 < min_variance <= 1.0:
             raise InputError(f"min_variance must be in (0, 1], got {min_variance!r}",
                              field="min_variance")  # fmt: skip
+        if not range_margin >= 0.0:
+            raise InputError(f"range_margin must be ≥ 0, got {range_margin!r}",
+                             field="range_margin")  # fmt: skip
         mean = A.mean(axis=0)
         scale = np.maximum(A.std(axis=0), 1e-12)
+        lower, upper = A.min(axis=0), A.max(axis=0)
         Z = (A - mean) / scale
         w, V = np.linalg.eigh(Z.T @ Z / (len(Z) - 1))
         axes = np.ascontiguousarray(V.T)
@@ -93,9 +112,10 @@ class InputDistribution:
         variances = np.maximum(w, floor)
         d2 = cls._score(Z, axes, variances, floor)
         threshold = float(np.quantile(d2, quantile)) * margin
-        for a in (mean, scale, axes, variances):
+        for a in (mean, scale, axes, variances, lower, upper):
             a.setflags(write=False)
-        return cls(mean, scale, axes, variances, floor, threshold, float(quantile), float(margin))
+        return cls(mean, scale, axes, variances, floor, threshold, float(quantile), float(margin),
+                   lower, upper, float(range_margin))  # fmt: skip
 
     @staticmethod
     def _score(Z: FloatArray, axes: FloatArray, variances: FloatArray, floor: float
@@ -122,16 +142,28 @@ class InputDistribution:
                              f"{self.size}", field="X")  # fmt: skip
         return self._score((A - self.mean) / self.scale, self.axes, self.variances, self.floor)
 
+    def outside_range(self, X: ArrayLike) -> np.ndarray:
+        """(N,) True where some feature of a row lies beyond its training range (± margin)."""
+        A = as_float_array(X, "X", ndim=(1, 2))
+        A = A[None] if A.ndim == 1 else A
+        if A.shape[1] != self.size:
+            raise ShapeError(f"X has {A.shape[1]} features; the distribution was fitted on "
+                             f"{self.size}", field="X")  # fmt: skip
+        tol = self.range_margin * self.scale
+        return np.any((A < self.lower - tol) | (A > self.upper + tol), axis=1)
+
     def flag(self, X: ArrayLike) -> np.ndarray:
-        """(N,) True where a row of X lies outside the training distribution."""
-        return self.score(X) > self.threshold
+        """(N,) True where a row of X lies outside the training distribution (D² or range)."""
+        return (self.score(X) > self.threshold) | self.outside_range(X)
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         """Plain arrays for storage beside a model (:meth:`from_arrays` reads them)."""
         return {"ood_mean": np.asarray(self.mean), "ood_scale": np.asarray(self.scale),
                 "ood_axes": np.asarray(self.axes), "ood_variances": np.asarray(self.variances),
                 "ood_params": np.array([self.floor, self.threshold, self.quantile,
-                                        self.margin])}  # fmt: skip
+                                        self.margin, self.range_margin]),
+                "ood_lower": np.asarray(self.lower),
+                "ood_upper": np.asarray(self.upper)}  # fmt: skip
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray] | object) -> InputDistribution:
@@ -140,7 +172,15 @@ class InputDistribution:
         Raises:
             InputError: missing or inconsistent arrays.
         """
-        keys = ("ood_mean", "ood_scale", "ood_axes", "ood_variances", "ood_params")
+        keys = (
+            "ood_mean",
+            "ood_scale",
+            "ood_axes",
+            "ood_variances",
+            "ood_lower",
+            "ood_upper",
+            "ood_params",
+        )
         try:
             got = {k: np.asarray(arrays[k], dtype=np.float64) for k in keys}  # type: ignore[index]
         except (KeyError, TypeError, ValueError) as exc:
@@ -149,12 +189,14 @@ class InputDistribution:
         d = len(got["ood_mean"])
         ok = (got["ood_scale"].shape == (d,) and got["ood_axes"].ndim == 2
               and got["ood_axes"].shape[1] == d and got["ood_variances"].shape
-              == (len(got["ood_axes"]),) and got["ood_params"].shape == (4,)
+              == (len(got["ood_axes"]),) and got["ood_params"].shape == (5,)
+              and got["ood_lower"].shape == (d,) and got["ood_upper"].shape == (d,)
               and all(np.all(np.isfinite(v)) for v in got.values()))  # fmt: skip
         if not ok:
             raise InputError("out-of-distribution arrays are inconsistent", field="ood")
-        floor, threshold, quantile, margin = (float(x) for x in got["ood_params"])
-        for k in keys[:4]:
+        floor, threshold, quantile, margin, range_margin = (float(x) for x in got["ood_params"])
+        for k in keys[:6]:
             got[k].setflags(write=False)
         return cls(got["ood_mean"], got["ood_scale"], got["ood_axes"], got["ood_variances"],
-                   floor, threshold, quantile, margin)  # fmt: skip
+                   floor, threshold, quantile, margin, got["ood_lower"], got["ood_upper"],
+                   range_margin)  # fmt: skip

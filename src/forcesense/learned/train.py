@@ -485,6 +485,7 @@ def train_ensemble(
     n_members: int = 5,
     bootstrap: bool = True,
     checkpoint_dir: str | os.PathLike[str] | None = None,
+    progress: Callable[[int, int, float, float], None] | None = None,
 ) -> list[TrainResult]:
     """Train ``n_members`` networks with seeds ``cfg.seed .. cfg.seed + n_members - 1``.
 
@@ -502,6 +503,7 @@ def train_ensemble(
         n_members: ensemble size (>= 2 for a meaningful spread).
         bootstrap: resample the training rows per member.
         checkpoint_dir: when given, member ``i`` checkpoints to ``member_<i>.pt`` in it.
+        progress: called with (member, epoch, train loss, validation loss) after each epoch.
 
     Raises:
         InputError: ``n_members`` is not a positive integer; otherwise as :func:`train`.
@@ -527,7 +529,14 @@ def train_ensemble(
         else:
             xi, yi = xt, yt
         ck = None if checkpoint_dir is None else Path(checkpoint_dir) / f"member_{i}.pt"
-        results.append(train(xi, yi, X_val, Y_val, model_cfg, member_cfg, checkpoint=ck))
+        member_progress = None
+        if progress is not None:
+
+            def member_progress(epoch: int, tl: float, vl: float, i: int = i) -> None:
+                progress(i, epoch, tl, vl)  # type: ignore[misc]
+
+        results.append(train(xi, yi, X_val, Y_val, model_cfg, member_cfg, checkpoint=ck,
+                             progress=member_progress))  # fmt: skip
     return results
 
 
