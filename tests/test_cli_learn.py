@@ -25,10 +25,12 @@ def test_generate_train_evaluate(tmp_path, capsys):
     assert len(got["recordings"]) == 4 and got["samples"] == 6000
     assert (data / "dataset.json").is_file() and len(list(data.glob("*.npz"))) == 4
     code, out, _ = run(capsys, "train", str(data), "-o", str(model), "--hybrid", "--epochs",
-                       "3", "--members", "2", "--hidden", "16,16", "--onnx",
+                       "3", "--members", "2", "--sweep", "4;16,16", "--onnx",
                        str(tmp_path / "onnx"), "--json")  # fmt: skip
     assert code == 0
     got = json.loads(out)
+    assert [s["hidden"] for s in got["sweep"]] in ([[4], [16, 16]], [[16, 16], [4]])
+    assert got["sweep"][0]["val_loss"] <= got["sweep"][1]["val_loss"]
     assert got["hybrid"] and got["test"]["rmse"] > 0 and "model_based_rmse" in got["test"]
     assert model.is_file() and len(got["onnx"]) == 2
     code, out, _ = run(capsys, "evaluate", str(model), str(data), "--json")

@@ -67,6 +67,14 @@ def register(sub: Any) -> None:
     t.add_argument("--epochs", type=int, default=200)
     t.add_argument("--batch-size", type=int, default=256)
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument(
+        "--sweep",
+        metavar="SIZES",
+        help="hidden sizes to compare first, e.g. '32,32;64,64;128,128' (one "
+        "network each, ranked on validation; the best is trained as the ensemble)",
+    )
+    t.add_argument("--workers", type=int, default=1, help="local processes for --sweep")
+    t.add_argument("--ray", metavar="ADDRESS", help="run --sweep on a Ray cluster")
     t.add_argument("--checkpoints", type=Path, help="folder of resumable checkpoints")
     t.add_argument("--onnx", type=Path, help="also export the members as ONNX to this folder")
     t.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -148,8 +156,20 @@ def run_train(args: argparse.Namespace) -> int:
                          "validation and test)", field="data")  # fmt: skip
     train, val, test = split_by_recording(data, fractions, seed=args.seed)
     hidden = tuple(int(x) for x in (numbers(args.hidden, "--hidden") or []))
-    model = MLPConfig(hidden=hidden, activation=args.activation)
     cfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, seed=args.seed)
+    swept: list[dict[str, Any]] = []
+    if args.sweep:
+        from forcesense.learned.sweep import sweep
+
+        sizes = [tuple(int(x) for x in (numbers(part, "--sweep") or []))
+                 for part in args.sweep.split(";") if part.strip()]  # fmt: skip
+        cands = [(MLPConfig(hidden=h, activation=args.activation), cfg) for h in sizes]
+        ranked = sweep(train.X, train.Y, val.X, val.Y, cands, workers=args.workers,
+                       ray_address=args.ray)  # fmt: skip
+        swept = [{"hidden": list(r.model.hidden), "val_loss": r.val_loss,
+                  "best_epoch": r.best_epoch} for r in ranked]  # fmt: skip
+        hidden = tuple(ranked[0].model.hidden)
+    model = MLPConfig(hidden=hidden, activation=args.activation)
 
     def progress(member: int, epoch: int, train_loss: float, val_loss: float) -> None:
         if not args.quiet and not args.json:
@@ -167,7 +187,7 @@ def run_train(args: argparse.Namespace) -> int:
     scores = _scores(est, test)
     payload = {"output": str(path), "onnx": onnx, "rows": {"train": len(train),
                "validation": len(val), "test": len(test)}, "spec": spec.to_dict(),
-               "hybrid": bool(args.hybrid), "test": scores}  # fmt: skip
+               "hybrid": bool(args.hybrid), "test": scores, "sweep": swept}  # fmt: skip
     text = (f"trained {args.members} × MLP {list(hidden)} on {len(train)} rows -> {path}\n"
             f"  test RMSE {scores['rmse']:.4f}"
             + (f" (model-based {scores['model_based_rmse']:.4f})" if args.hybrid else "")
