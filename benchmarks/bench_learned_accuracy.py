@@ -5,8 +5,8 @@ link's mass scaled by U(0.9, 1.1) and its centre of mass moved by up to 5 mm (on
 same in every recording: the robot the estimators are trained for), unmodelled joint
 friction (0.5 N·m Coulomb, 0.2 N·m·s/rad viscous),
 sensor noise, random smooth motion (30 % of the speed limits) and random pushes of 3–30 N on
-the hand (0.5–2 s each, 0.3 per second). Recordings are split by recording: 60 % train, 20 %
-validation (early stopping), 20 % held-out test.
+the hand (0.5–2 s each, 0.3 per second); 120 recordings of 10 s (``--recordings``). Split by
+recording: 60 % train, 20 % validation (early stopping), 20 % held-out test.
 
 Estimators of the force on the hand (world axes), scored against the true contact force on
 the held-out recordings:
@@ -76,9 +76,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--recordings", type=int, default=120, help="recordings of 10 s (full run)")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
-    n, duration = (6, 3.0) if args.quick else (40, 10.0)
+    n, duration = (6, 3.0) if args.quick else (args.recordings, 10.0)
     cfg = GenerationConfig(duration=duration, links=(HAND,))
     recs = generate(cfg, n, seed=1000 * args.seed, workers=args.workers)
     t_gen = time.perf_counter() - t0
