@@ -23,6 +23,7 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -330,7 +331,8 @@ def replay_many(
         return _on_ray(jobs, ray_address)
     if workers == 1 or len(jobs) == 1:
         return [_replay_file(j) for j in jobs]
-    with ProcessPoolExecutor(max_workers=int(workers)) as pool:
+    # spawn, not fork: a fork of a process holding threads (Ray, torch, BLAS) can deadlock
+    with ProcessPoolExecutor(max_workers=int(workers), mp_context=get_context("spawn")) as pool:
         return list(pool.map(_replay_file, jobs))
 
 

@@ -21,6 +21,7 @@ import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
+from multiprocessing import get_context
 
 import numpy as np
 
@@ -217,7 +218,8 @@ def generate(
             if progress is not None:
                 progress(len(out), n)
         return out
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    # spawn, not fork: a fork of a process holding threads (Ray, torch, BLAS) can deadlock
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
         for rec in pool.map(_job, jobs):
             out.append(rec)
             if progress is not None:
