@@ -19,7 +19,7 @@ the held-out recordings:
 * hybrid: the same network trained on τ_ext − τ̂_ext (joint space, where the model's misses
   are simple: friction per joint, the mass error's torques), added to τ̂_ext at run time and
   mapped to the hand like the baseline. (Trained on the force residual instead, it reaches
-  3.29 N against 1.81 N: the joint-space residual is the easier function.)
+  3.29 N against 1.81 N with 40 recordings: the joint-space residual is the easier function.)
 
 Targets (issue 8): hybrid force RMSE ≤ ½ of the model-based one; pure ≤ 1.0 N.
 

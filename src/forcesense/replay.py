@@ -21,16 +21,15 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from forcesense._parallel import map_jobs
 from forcesense._validate import FloatArray, positive
-from forcesense.errors import InputError, MissingDependencyError
+from forcesense.errors import InputError
 from forcesense.recording import Recording
 from forcesense.robot.drive import DriveModel
 from forcesense.robot.model import RobotModel, load_robot
@@ -327,28 +326,4 @@ def replay_many(
         raise InputError(f"workers must be a whole number ≥ 1, got {workers}", field="workers")
     opts = options or ReplayOptions()
     jobs = [(str(Path(p).resolve()), robot, drive, free, opts) for p in paths]
-    if ray_address is not None:
-        return _on_ray(jobs, ray_address)
-    if workers == 1 or len(jobs) == 1:
-        return [_replay_file(j) for j in jobs]
-    # spawn, not fork: a fork of a process holding threads (Ray, torch, BLAS) can deadlock
-    with ProcessPoolExecutor(max_workers=int(workers), mp_context=get_context("spawn")) as pool:
-        return list(pool.map(_replay_file, jobs))
-
-
-def _on_ray(jobs: list[tuple[str, str, str | None, str | None, ReplayOptions]],
-            address: str) -> list[dict[str, Any]]:  # fmt: skip
-    try:
-        import ray
-    except ImportError:
-        raise MissingDependencyError("ray", "scale") from None
-    started = not ray.is_initialized()
-    if started:
-        ray.init(address=None if address == "local" else address, include_dashboard=False,
-                 log_to_driver=False)  # fmt: skip
-    try:
-        task = ray.remote(_replay_file)
-        return list(ray.get([task.remote(j) for j in jobs]))
-    finally:
-        if started:
-            ray.shutdown()
+    return map_jobs(_replay_file, jobs, workers=int(workers), ray_address=ray_address)

@@ -19,13 +19,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
-from multiprocessing import get_context
 
 import numpy as np
 
-from forcesense.errors import InputError, MissingDependencyError
+from forcesense._parallel import map_jobs
+from forcesense.errors import InputError
 from forcesense.recording import Recording
 
 __all__ = ["GenerationConfig", "generate", "generate_one"]
@@ -209,36 +208,4 @@ def generate(
             raise InputError(f"{key} must be an integer ≥ {0 if key == 'seed' else 1}, got "
                              f"{v!r}", field=key)  # fmt: skip
     jobs = [(config, seed + i) for i in range(n)]
-    if ray_address is not None:
-        return _on_ray(jobs, ray_address)
-    out: list[Recording] = []
-    if workers == 1:
-        for job in jobs:
-            out.append(_job(job))
-            if progress is not None:
-                progress(len(out), n)
-        return out
-    # spawn, not fork: a fork of a process holding threads (Ray, torch, BLAS) can deadlock
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-        for rec in pool.map(_job, jobs):
-            out.append(rec)
-            if progress is not None:
-                progress(len(out), n)
-    return out
-
-
-def _on_ray(jobs: list[tuple[GenerationConfig, int]], address: str) -> list[Recording]:
-    try:
-        import ray
-    except ImportError:
-        raise MissingDependencyError("ray", "scale") from None
-    started = not ray.is_initialized()
-    if started:
-        ray.init(address=None if address == "local" else address, include_dashboard=False,
-                 log_to_driver=False)  # fmt: skip
-    try:
-        task = ray.remote(_job)
-        return list(ray.get([task.remote(j) for j in jobs]))
-    finally:
-        if started:
-            ray.shutdown()
+    return map_jobs(_job, jobs, workers=workers, ray_address=ray_address, progress=progress)

@@ -11,16 +11,15 @@ wherever it runs. Choose on validation data, then score the chosen one once on t
 from __future__ import annotations
 
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from multiprocessing import get_context
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from forcesense._parallel import map_jobs
 from forcesense._validate import as_float_array
-from forcesense.errors import InputError, MissingDependencyError
+from forcesense.errors import InputError
 
 __all__ = ["SweepResult", "sweep"]
 
@@ -97,29 +96,5 @@ def sweep(
     X, Xv = as_float_array(X_train, "X_train"), as_float_array(X_val, "X_val")
     Y, Yv = as_float_array(Y_train, "Y_train"), as_float_array(Y_val, "Y_val")
     jobs = [(i, m, c, X, Y, Xv, Yv) for i, (m, c) in enumerate(cands)]
-    if ray_address is not None:
-        results = _on_ray(jobs, ray_address)
-    elif workers == 1:
-        results = [_one(j) for j in jobs]
-    else:
-        # spawn, not fork: a fork of a process holding threads (Ray, torch) can deadlock
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            results = list(pool.map(_one, jobs))
+    results = map_jobs(_one, jobs, workers=workers, ray_address=ray_address)
     return sorted(results, key=lambda r: (r.val_loss, r.index))
-
-
-def _on_ray(jobs: list[Any], address: str) -> list[SweepResult]:
-    try:
-        import ray
-    except ImportError:
-        raise MissingDependencyError("ray", "scale") from None
-    started = not ray.is_initialized()
-    if started:
-        ray.init(address=None if address == "local" else address, include_dashboard=False,
-                 log_to_driver=False)  # fmt: skip
-    try:
-        task = ray.remote(_one)
-        return list(ray.get([task.remote(j) for j in jobs]))
-    finally:
-        if started:
-            ray.shutdown()

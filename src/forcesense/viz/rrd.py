@@ -33,7 +33,8 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -109,6 +110,44 @@ def _vertex_normals(vertices: FloatArray, faces: np.ndarray) -> FloatArray:
         np.add.at(vn, faces[:, i], fn)
     norm = np.linalg.norm(vn, axis=1, keepdims=True)
     return np.divide(vn, norm, out=np.zeros_like(vn), where=norm > 0)
+
+
+@contextmanager
+def _rrd_stream(rr: Any, target: Path, application_id: str = "forcesense") -> Iterator[Any]:
+    """A Rerun stream saving to a temporary file beside ``target``, renamed onto it.
+
+    The file is synced and given ordinary permissions before the rename when the block ends;
+    on any error the temporary file is removed and ``target`` is left as it was.
+    """
+    target.parent.mkdir(parents=True, exist_ok=True)
+    stream = rr.RecordingStream(application_id, make_default=False, send_properties=True)
+    if not rr.is_enabled(recording=stream):
+        raise ForcesenseError(
+            "Rerun logging is disabled (the RERUN environment variable is off); unset it "
+            "to write .rrd files"
+        )
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        stream.save(tmp)
+        stream.set_log_tick_enabled(False)
+        stream.set_log_time_enabled(False)
+        yield stream
+        stream.flush()
+        stream.disconnect()
+        if tmp.stat().st_size == 0:
+            raise ForcesenseError(f"Rerun wrote nothing to {tmp}")
+        with open(tmp, "rb") as fh:  # on disk before the rename
+            os.fsync(fh.fileno())
+        os.chmod(tmp, file_mode(target))
+        os.replace(tmp, target)
+    except BaseException:
+        try:
+            stream.disconnect()
+        finally:
+            tmp.unlink(missing_ok=True)
+        raise
 
 
 class _Poses:
@@ -275,39 +314,12 @@ def write_rrd(
     at = _wrench_point(robot, wrench_point)
     link_meshes = robot.link_meshes if meshes else {}
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    stream = rr.RecordingStream(application_id, make_default=False, send_properties=True)
-    if not rr.is_enabled(recording=stream):
-        raise ForcesenseError(
-            "Rerun logging is disabled (the RERUN environment variable is off); unset it "
-            "to write .rrd files"
-        )
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        stream.save(tmp)
-        stream.set_log_tick_enabled(False)
-        stream.set_log_time_enabled(False)
+    with _rrd_stream(rr, target, application_id) as stream:
         w = _Writer(rr, stream, rec.t)
         name = recording_name or f"{rec.robot or robot.name}, {rec.duration:.3g} s"
         stream.send_recording_name(name)
         _write_scene(w, robot, rec, log, at, link_meshes, rate, scale)
         _write_series(w, rec, log, ref)
-        stream.flush()
-        stream.disconnect()
-        if tmp.stat().st_size == 0:
-            raise ForcesenseError(f"Rerun wrote nothing to {tmp}")
-        with open(tmp, "rb") as fh:  # on disk before the rename
-            os.fsync(fh.fileno())
-        os.chmod(tmp, file_mode(target))
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            stream.disconnect()
-        finally:
-            tmp.unlink(missing_ok=True)
-        raise
     return target
 
 

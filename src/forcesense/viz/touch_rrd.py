@@ -26,7 +26,6 @@ back with ``rerun.chunk.RrdReader(FILE).stream()``.
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from types import MappingProxyType
@@ -34,14 +33,13 @@ from types import MappingProxyType
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcesense._atomic import file_mode
 from forcesense._validate import FloatArray, as_float_array, same_length
-from forcesense.errors import ForcesenseError, InputError, ShapeError
+from forcesense.errors import InputError, ShapeError
 from forcesense.robot.meshes import LinkMesh
 from forcesense.robot.model import RobotModel
 from forcesense.sensorless.buttons import VirtualButton
 from forcesense.sensorless.strokes import Stroke, outward_normal
-from forcesense.viz.rrd import _rerun, _vertex_normals, _Writer
+from forcesense.viz.rrd import _rerun, _rrd_stream, _vertex_normals, _Writer
 from forcesense.viz.touch import _points
 
 __all__ = ["TOUCH_ENTITY_PATHS", "write_touch_rrd"]
@@ -189,37 +187,10 @@ def write_touch_rrd(
     outlines = [_button_outline(mesh, b) for b in bs]
 
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    stream = rr.RecordingStream("forcesense", make_default=False, send_properties=True)
-    if not rr.is_enabled(recording=stream):
-        raise ForcesenseError(
-            "Rerun logging is disabled (the RERUN environment variable is off); unset it "
-            "to write .rrd files"
-        )
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        stream.save(tmp)
-        stream.set_log_tick_enabled(False)
-        stream.set_log_time_enabled(False)
+    with _rrd_stream(rr, target) as stream:
         w = _Writer(rr, stream, np.zeros(0) if T is None else T)
         stream.send_recording_name(f"touch on {link}" if title is None else title)
         _write_touch(w, mesh, T, truth, est, line, bs, outlines)
-        stream.flush()
-        stream.disconnect()
-        if tmp.stat().st_size == 0:
-            raise ForcesenseError(f"Rerun wrote nothing to {tmp}")
-        with open(tmp, "rb") as fh:  # on disk before the rename
-            os.fsync(fh.fileno())
-        os.chmod(tmp, file_mode(target))
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            stream.disconnect()
-        finally:
-            tmp.unlink(missing_ok=True)
-        raise
     return target
 
 
