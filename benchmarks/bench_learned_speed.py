@@ -5,7 +5,10 @@ tanh MLP to τ_ext (7 values), one sample per call on one core: the pure-NumPy p
 (:class:`~forcesense.learned.export.NumpyMLP`), ONNX Runtime
 (:class:`~forcesense.learned.export.OnnxEstimator`, one thread) and, as the baseline, the
 same network in PyTorch (``torch.no_grad``, one thread). Median and 99th percentile of
-10,000 calls (quick: 1,000).
+10,000 calls (quick: 1,000). Beside them, the whole per-sample step of a real-time loop:
+:meth:`~forcesense.learned.streaming.LearnedStream.update` of a hybrid estimator with three
+such members (input validation, the feature ring buffer, three networks, their mean and
+spread, the out-of-distribution score and range test).
 
 Training: one complete :func:`~forcesense.learned.train.train` run of an MLP (64×64, batch
 1024, at most 20 epochs, early stopping with patience 3, a validation pass of 100,000
@@ -32,8 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from forcesense.learned.export import NumpyMLP, OnnxEstimator, export_onnx
+from forcesense.learned.estimator import LearnedEstimator
+from forcesense.learned.export import NumpyMLP, OnnxEstimator, _mlp_layers, export_onnx
+from forcesense.learned.features import FeatureSpec
 from forcesense.learned.models import MLPConfig
+from forcesense.learned.ood import InputDistribution
+from forcesense.learned.streaming import LearnedStream
 from forcesense.learned.train import TrainConfig, train
 
 D_IN, D_OUT = 28, 7
@@ -54,6 +61,26 @@ def timed(fn: Any, x: np.ndarray, n: int) -> dict[str, float]:
         fn(x)
         ts[i] = time.perf_counter() - t0
     return {"median_us": 1e6 * float(np.median(ts)), "p99_us": 1e6 * float(np.percentile(ts, 99))}
+
+
+def stream_timing(result: Any, X: np.ndarray, x: np.ndarray, n: int) -> dict[str, float]:
+    """Per-sample LearnedStream.update of a hybrid 3-member estimator (7 joints × 4 signals)."""
+    ws, bs, act = _mlp_layers(result)
+    member = {"weights": ws, "biases": bs, "activation": act, "x_mean": result.x_mean,
+              "x_std": result.x_std, "y_mean": result.y_mean, "y_std": result.y_std}  # fmt: skip
+    joints = tuple(f"panda_joint{i}" for i in range(1, 8))
+    spec = FeatureSpec("panda", joints, ("current", "q", "dq", "ddq"))
+    est = LearnedEstimator(spec, "tau_ext", joints, None, True, [member] * 3,
+                           InputDistribution.fit(X[:20_000]))  # fmt: skip
+    stream = LearnedStream(est)
+    i, q, dq, ddq, base = x[:7], x[7:14], x[14:21], x[21:], np.zeros(7)
+    clock = [0.0]
+
+    def step(_: np.ndarray) -> Any:
+        clock[0] += 1e-3
+        return stream.update(clock[0], current=i, q=q, dq=dq, ddq=ddq, base=base)
+
+    return timed(step, x, n)
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -100,7 +127,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             return net(xt)
 
     inference = {"numpy": timed(numpy_mlp, x, calls), "onnxruntime": timed(onnx, x, calls),
-                 "torch_baseline": timed(torch_call, x, calls)}  # fmt: skip
+                 "torch_baseline": timed(torch_call, x, calls),
+                 "stream_update_3_members": stream_timing(result, X, x, calls)}  # fmt: skip
     out: dict[str, Any] = {
         "inference": inference,
         "training": {"samples": n_train, "epochs_run": len(result.history),
@@ -120,7 +148,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print(f"Learned estimator speed: MLP 64×64 tanh, {D_IN} → {D_OUT}, one core per call")
     print(f"  {'inference, one sample':<26}{'median µs':>11}{'p99 µs':>9}")
     for key, label in (("numpy", "NumPy"), ("onnxruntime", "ONNX Runtime"),
-                       ("torch_baseline", "PyTorch (baseline)")):  # fmt: skip
+                       ("torch_baseline", "PyTorch (baseline)"),
+                       ("stream_update_3_members", "stream update, 3 members")):  # fmt: skip
         r = inference[key]
         print(f"  {label:<26}{r['median_us']:>11.1f}{r['p99_us']:>9.1f}")
     print(f"  target ≤ 20 µs: {ok[out['pass']['inference_20us']]}")

@@ -41,6 +41,8 @@ def test_features_stack_the_signals_and_their_history_in_the_spec_order():
     model = np.arange(len(rec) * 3, dtype=float).reshape(-1, 3)
     Xm, _ = FeatureSpec("toy", JOINTS, ("tau_model",)).build(rec, tau_model=model)
     assert np.array_equal(Xm, model)
+    Xs, _ = FeatureSpec("toy", JOINTS, ("sin_q", "cos_q")).build(rec)
+    assert np.allclose(Xs, np.hstack([np.sin(rec.q), np.cos(rec.q)]), atol=1e-15)
 
 
 def test_spec_round_trips_and_refuses_mismatches():

@@ -126,3 +126,86 @@ def test_the_ood_flag_separates_the_other_half_of_the_workspace():
     # 12 s of training data here: held-out motion leaves its narrow ranges now and then
     # (bench_learned_ood.py, 96 s of training data: 2.9 % in, 100 % out)
     assert inside <= 0.2 and outside >= 0.9, (inside, outside)
+
+
+def test_a_stream_equals_the_batch_estimate_sample_by_sample(twin):
+    """The ring buffer stacks the same history as FeatureSpec.build (history 3, stride 2)."""
+    from forcesense.learned.streaming import LearnedStream
+
+    _, recs, base, _, _ = twin
+    spec = FeatureSpec.for_recording(recs[0], ("current", "sin_q", "cos_q", "dq"), history=3,
+                                     stride=2)  # fmt: skip
+    data = make_training_set(recs[:4], spec, "tau_ext", base=base[:4])
+    tr, va, _ = split_by_recording(data, (0.75, 0.25, 0.0), seed=0)
+    est = LearnedEstimator.fit(tr, va, model=MLPConfig(hidden=(16,)),
+                               config=TrainConfig(epochs=2), n_members=2)  # fmt: skip
+    rec, b = recs[5], base[5]
+    batch = est.estimate(rec, base=b)
+    stream = LearnedStream(est)
+    got = []
+    for i in range(300):
+        s = stream.update(float(rec.t[i]), current=rec.current[i], q=rec.q[i], dq=rec.dq[i],
+                          base=b[i])  # fmt: skip
+        assert (s is None) == (i < spec.span)
+        if s is not None:
+            got.append((s.value, s.std, s.ood, s.score))
+    n = len(got)
+    assert n == 300 - spec.span and np.array_equal(batch.index[:n], np.arange(spec.span, 300))
+    assert np.allclose([g[0] for g in got], batch.value[:n], atol=1e-10)
+    assert np.allclose([g[1] for g in got], batch.std[:n], atol=1e-10)
+    assert np.array_equal([g[2] for g in got], batch.ood[:n])
+    assert np.allclose([g[3] for g in got], batch.score[:n], rtol=1e-9)
+    # a gap (a lost second) restarts the history: no estimate stacked across it
+    assert stream.update(float(rec.t[300]) + 1.0, current=rec.current[300], q=rec.q[300],
+                         dq=rec.dq[300], base=b[300]) is None  # fmt: skip
+
+
+def test_out_of_distribution_inputs_fall_back_to_the_model_based_estimate(twin):
+    from forcesense.learned.streaming import LearnedStream
+
+    _, recs, base, _, est = twin
+    rec, b = recs[-1], base[-1]
+    X = est.spec.build(rec)[0][:40].copy()
+    X[20:, est.spec.signals.index("q") * est.spec.nv + 1] += 3.0  # joint 2 far off its range
+    keep, safe = est.predict(X, b[:40]), est.predict(X, b[:40], on_ood="base")
+    assert keep.ood[20:].all() and not keep.fallback.any()
+    assert np.array_equal(safe.fallback, safe.ood)
+    assert np.allclose(safe.value[20:], b[20:40]) and not np.allclose(keep.value[20:], b[20:40])
+    inside = ~safe.ood
+    assert inside.any() and np.allclose(safe.value[inside], keep.value[inside])
+    stream = LearnedStream(est, on_ood="base")
+    q = rec.q[0] + np.r_[0.0, 3.0, np.zeros(rec.nv - 2)]
+    s = stream.update(0.0, current=rec.current[0], q=q, dq=rec.dq[0], ddq=rec.ddq[0], base=b[0])
+    assert s is not None and s.ood and s.fallback and np.allclose(s.value, b[0])
+    with pytest.raises(InputError, match="on_ood"):
+        LearnedStream(est, on_ood="bad")
+
+
+def test_a_stream_refuses_bad_samples_and_loses_nothing(twin):
+    from forcesense.learned.streaming import LearnedStream
+    from forcesense.recording import RecordingError
+
+    _, recs, base, _, est = twin
+    rec, b = recs[-1], base[-1]
+    stream = LearnedStream(est)
+
+    def sample(i, **over):
+        kw = dict(current=rec.current[i], q=rec.q[i], dq=rec.dq[i], ddq=rec.ddq[i], base=b[i])
+        kw.update(over)
+        return stream.update(float(rec.t[i]), **kw)
+
+    first = sample(0)
+    assert first is not None
+    with pytest.raises(RecordingError, match="not after"):
+        sample(0)
+    with pytest.raises(InputError, match="ddq="):
+        sample(1, ddq=None)
+    with pytest.raises(InputError, match="base="):
+        sample(1, base=None)
+    with pytest.raises(InputError, match="shape"):
+        sample(1, q=rec.q[1][:-1])
+    with pytest.raises(InputError, match="NaN"):
+        sample(1, dq=np.full(rec.nv, np.nan))
+    again = sample(1)  # none of the refused samples was stored
+    want = est.predict(est.spec.build(rec)[0][1], b[1][None])
+    assert np.allclose(again.value, want.value[0], atol=1e-12)

@@ -19,7 +19,8 @@ that learns only what the physics model misses; one class or function per step::
 
 Training needs the ``learn`` extra (torch; ONNX export: onnx, onnxruntime); using a trained
 estimator needs NumPy only. Modules: :mod:`.features`, :mod:`.dataset`, :mod:`.generate`,
-:mod:`.hybrid`, :mod:`.models`, :mod:`.train`, :mod:`.export`, :mod:`.ood`, :mod:`.estimator`.
+:mod:`.hybrid`, :mod:`.models`, :mod:`.train`, :mod:`.export`, :mod:`.ood`, :mod:`.estimator`,
+:mod:`.streaming` (one sample at a time in a control loop: ``LearnedStream(est).update(t, ...)``).
 """
 
 from forcesense.learned.dataset import (
@@ -33,6 +34,7 @@ from forcesense.learned.features import FeatureSpec, FeatureSpecMismatch
 from forcesense.learned.generate import GenerationConfig, generate
 from forcesense.learned.hybrid import model_based_tau_ext
 from forcesense.learned.ood import InputDistribution
+from forcesense.learned.streaming import LearnedSample, LearnedStream
 
 __all__ = [
     "FeatureSpec",
@@ -41,6 +43,8 @@ __all__ = [
     "InputDistribution",
     "LearnedEstimate",
     "LearnedEstimator",
+    "LearnedSample",
+    "LearnedStream",
     "TrainingSet",
     "generate",
     "make_training_set",

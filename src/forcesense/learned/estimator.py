@@ -60,6 +60,8 @@ class LearnedEstimate:
         score: the inputs' D² (:class:`~forcesense.learned.ood.InputDistribution`) [-].
         t: (N,) time stamps [s] when estimated from a recording, else None.
         index: (N,) the recording's sample index of each row, else None.
+        fallback: (N,) True where a hybrid estimate dropped its learned correction
+            (``on_ood="base"`` and ``ood``): there ``value`` is the model-based estimate.
     """
 
     value: FloatArray
@@ -68,6 +70,7 @@ class LearnedEstimate:
     score: FloatArray
     t: FloatArray | None = None
     index: np.ndarray | None = None
+    fallback: np.ndarray | None = None
 
 
 class LearnedEstimator:
@@ -177,18 +180,28 @@ class LearnedEstimator:
                    members, InputDistribution.fit(train.X), info, results)  # fmt: skip
 
     # ------------------------------------------------------------------------------ use
-    def predict(self, X: ArrayLike, base: ArrayLike | None = None) -> LearnedEstimate:
+    def predict(self, X: ArrayLike, base: ArrayLike | None = None, *,
+                on_ood: str = "keep") -> LearnedEstimate:  # fmt: skip
         """Estimate from feature rows X (N, d) or one (d,) row.
 
         Args:
             X: features in the spec's layout.
             base: (N, k) model-based estimate, required by a hybrid estimator (and refused
                 by a pure one).
+            on_ood: ``"keep"``: the learned estimate everywhere (flagged where out of
+                distribution); ``"base"`` (hybrid only): the model-based estimate where the
+                input is out of distribution, since a correction learned elsewhere may
+                make it worse.
 
         Raises:
             FeatureSpecMismatch: another feature width. InputError: ``base`` missing or
-                given wrongly. NonFiniteError, ShapeError: bad values.
+                given wrongly, a bad ``on_ood``. NonFiniteError, ShapeError: bad values.
         """
+        if on_ood not in ("keep", "base"):
+            raise InputError(f"on_ood must be 'keep' or 'base', got {on_ood!r}", field="on_ood")
+        if on_ood == "base" and not self.hybrid:
+            raise InputError("on_ood='base' falls back to the model-based estimate, which only "
+                             "a hybrid estimator has", field="on_ood")  # fmt: skip
         A = self.spec.check_features(X)
         outs = np.stack([m.predict(A) for m in self.members])  # (M, N, k)
         value = outs.mean(axis=0)
@@ -197,30 +210,35 @@ class LearnedEstimator:
             if base is None:
                 raise InputError("a hybrid estimator adds its output to a model-based "
                                  "estimate: pass base=", field="base")  # fmt: skip
-            value = value + as_float_array(base, "base", shape=value.shape)
+            b = as_float_array(base, "base", shape=value.shape)
         elif base is not None:
             raise InputError("base= is for hybrid estimators; this one is not", field="base")
         score = self.ood.score(A)
         ood = (score > self.ood.threshold) | self.ood.outside_range(A)
-        return LearnedEstimate(value, std, ood, score)
+        fallback = ood if on_ood == "base" else np.zeros(len(A), dtype=bool)
+        if self.hybrid:
+            value = b + np.where(fallback[:, None], 0.0, value)
+        return LearnedEstimate(value, std, ood, score, fallback=fallback)
 
     def estimate(self, recording: Recording, *, base: ArrayLike | None = None,
-                 tau_model: ArrayLike | None = None) -> LearnedEstimate:  # fmt: skip
+                 tau_model: ArrayLike | None = None, on_ood: str = "keep",
+                 ) -> LearnedEstimate:  # fmt: skip
         """Estimate for every sample of a recording that has a full history.
 
         Args:
             recording: of the spec's robot and joints.
             base: (N, k) model-based estimate per sample of the recording (hybrid).
             tau_model: (N, nv) when the spec uses ``tau_model``.
+            on_ood: as in :meth:`predict`.
         """
         X, k = self.spec.build(recording, tau_model=tau_model)
         b = None
         if base is not None:
             width = len(self.target_names)
             b = as_float_array(base, "base", shape=(len(recording), width))[k]
-        est = self.predict(X, b)
+        est = self.predict(X, b, on_ood=on_ood)
         return LearnedEstimate(est.value, est.std, est.ood, est.score,
-                               np.asarray(recording.t)[k], k)  # fmt: skip
+                               np.asarray(recording.t)[k], k, est.fallback)  # fmt: skip
 
     # ------------------------------------------------------------------------------ files
     def _meta(self) -> dict[str, Any]:

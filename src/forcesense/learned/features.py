@@ -10,6 +10,8 @@ where each s_j(k) is one per-joint signal at sample k (nv values, joints in the 
 * ``current``: motor currents [A] (``Recording.current``);
 * ``tau``: measured joint torques [N·m] (``Recording.tau``);
 * ``q``, ``dq``, ``ddq``: joint positions [rad], velocities [rad/s], accelerations [rad/s²];
+* ``sin_q``, ``cos_q``: sin and cos of the joint positions [-] (gravity and the Jacobian are
+  sums of products of these: a network interpolates them better than raw angles);
 * ``tau_model``: a model-based estimate of τ_ext [N·m] given beside the recording (for
   example the momentum observer's), so a network can refine it.
 
@@ -42,8 +44,11 @@ SIGNALS: Mapping[str, str] = {
     "q": "rad",
     "dq": "rad/s",
     "ddq": "rad/s²",
+    "sin_q": "-",
+    "cos_q": "-",
     "tau_model": "N·m",
 }
+_DERIVED = {"sin_q": np.sin, "cos_q": np.cos}
 _FORMAT = "forcesense.feature_spec/1"
 
 
@@ -180,9 +185,13 @@ class FeatureSpec:
                     field="tau_model",
                 )
             return as_float_array(tau_model, "tau_model", shape=(len(rec), self.nv))
+        if name in _DERIVED:
+            q = as_float_array(rec.q, "q", shape=(len(rec), self.nv))
+            return np.asarray(_DERIVED[name](q), dtype=float)
         value = getattr(rec, name)
         if value is None:
-            have = [s for s in SIGNALS if s != "tau_model" and getattr(rec, s) is not None]
+            have = [s for s in SIGNALS if s not in ("tau_model", *_DERIVED)
+                    and getattr(rec, s) is not None]  # fmt: skip
             raise InputError(
                 f"the recording has no {name!r} signal, which the feature spec uses "
                 f"(it has {', '.join(have)})",
