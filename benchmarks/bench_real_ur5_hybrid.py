@@ -39,6 +39,8 @@ baseline's error on Movement_No10 lies mostly inside the static friction band at
 (see ``bench_real_ur5_force.py``), which no function of (i, q, q̇, q̈) learned in free space
 can resolve; the free-space movements are also mostly in motion, so the test's standstill
 samples are largely out of the training distribution (the share flagged OOD is printed).
+The guarded hybrid (``on_ood="base"``) drops the correction on those samples and falls back
+to the model-based force.
 
 ``--quick`` runs on the subsets in ``tests/data`` (identification and training on the
 Movement_No9 subset, split in time; few epochs): its figures exercise the code, they mean
@@ -85,20 +87,31 @@ FREE = (
     "Movement_No9_Singularity_Free_NoDist",
 )
 SIGNALS = ("current", "q", "dq", "ddq")
+STATIC = ("sin_q", "cos_q")
 MEMBERS = 3
-# The candidates (hidden layers, Adam weight decay), chosen among by leave-one-movement-out on
-# the free-space movements (full runs; --quick takes the first).
-CANDIDATES = (((64, 64), 0.0), ((32, 32), 1e-3), ((16,), 1e-2))
+# The candidates (features, hidden layers, Adam weight decay), chosen among by
+# leave-one-movement-out on the free-space movements (full runs; --quick takes the first).
+# The static candidate sees the configuration only: a correction of the model's
+# configuration-dependent error (gravity: masses, centres of mass, the gain), which carries
+# over to a standstill the moving training data never held; the others also see the motion.
+CANDIDATES = (
+    (SIGNALS, (64, 64), 0.0),
+    (SIGNALS, (32, 32), 1e-3),
+    (SIGNALS, (16,), 1e-2),
+    (STATIC, (32, 32), 1e-3),
+)
 
 
 def _len_rms(f: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(f**2, axis=1))))
 
 
-def select(data_set: Any, names: list[str], seed: int) -> dict[str, Any]:
+def select(data_sets: dict[tuple[str, ...], Any], names: list[str], seed: int
+           ) -> dict[str, Any]:  # fmt: skip
     """Leave-one-movement-out |e| [N] of each candidate (one member; free space only)."""
     out: dict[str, Any] = {}
-    for hidden, wd in CANDIDATES:
+    for signals, hidden, wd in CANDIDATES:
+        data_set = data_sets[signals]
         folds = {}
         for i, name in enumerate(names):
             tr, va = (
@@ -113,9 +126,10 @@ def select(data_set: Any, names: list[str], seed: int) -> dict[str, Any]:
                 "hybrid": _len_rms(e.predict(va.X, va.base).value),
             }
         mean = float(np.mean([f["hybrid"] for f in folds.values()]))
-        out[f"{'x'.join(map(str, hidden))}, wd {wd:g}"] = {
-            "hidden": list(hidden), "weight_decay": wd, "folds": folds, "mean_hybrid": mean
-        }  # fmt: skip
+        label = f"{'x'.join(map(str, hidden))}, wd {wd:g}" + (", static" if signals == STATIC
+                                                              else "")  # fmt: skip
+        out[label] = {"signals": list(signals), "hidden": list(hidden), "weight_decay": wd,
+                      "folds": folds, "mean_hybrid": mean}  # fmt: skip
     return out
 
 
@@ -162,23 +176,29 @@ def run(data: Path, quick: bool, seed: int) -> dict[str, Any]:
         customs.append(np.zeros_like(base))
         bases.append(base)
         keep.append(valid)
-    spec = FeatureSpec(robot=rec.robot, joint_names=tuple(rec.joint_names), signals=SIGNALS)
-    data_set = make_training_set(
-        recs, spec, "custom", custom=customs, target_names=("fx", "fy", "fz"), base=bases
-    )
-    data_set = data_set.subset(np.concatenate([v[spec.span :] for v in keep]))
+
+    def training_set(signals: tuple[str, ...]) -> Any:
+        spec = FeatureSpec(robot=rec.robot, joint_names=tuple(rec.joint_names), signals=signals)
+        ds = make_training_set(recs, spec, "custom", custom=customs,
+                               target_names=("fx", "fy", "fz"), base=bases)  # fmt: skip
+        return ds.subset(np.concatenate([v[spec.span :] for v in keep]))
+
+    data_sets = {signals: training_set(signals) for signals in dict.fromkeys(
+        c[0] for c in (CANDIDATES[:1] if quick else CANDIDATES))}  # fmt: skip
+    selection = {} if quick or len(recs) < 2 else select(data_sets, list(free_logs), seed)
+    if selection:
+        best = min(selection.values(), key=lambda c: c["mean_hybrid"])
+        signals, hidden, wd = tuple(best["signals"]), tuple(best["hidden"]), best["weight_decay"]
+    else:
+        signals, hidden, wd = CANDIDATES[0]
+    data_set = data_sets[signals]
+    spec = data_set.spec
     if len(recs) > 1:
         tr, va, _ = split_by_recording(data_set, (0.75, 0.25, 0.0), seed=seed)
         val_name = [list(free_logs)[i] for i in np.unique(va.recording)]
     else:
         tr, va, _ = split_in_time(data_set, (0.8, 0.2, 0.0))
         val_name = [f"last 20 % of {next(iter(free_logs))}"]
-    selection = {} if quick or len(recs) < 2 else select(data_set, list(free_logs), seed)
-    if selection:
-        best = min(selection.values(), key=lambda c: c["mean_hybrid"])
-        hidden, wd = tuple(best["hidden"]), best["weight_decay"]
-    else:
-        hidden, wd = CANDIDATES[0]
     cfg = TrainConfig(
         epochs=5 if quick else 150,
         patience=3 if quick else 15,
@@ -244,6 +264,11 @@ def run(data: Path, quick: bool, seed: int) -> dict[str, Any]:
     has[hyb.index] = True
     ok &= has
     hyb_tare = hybrid[quiet].mean(axis=0)
+    # the guarded hybrid: the model-based force where the input is out of distribution
+    safe = est_l.estimate(filtered(rec, ident), base=est, on_ood="base")
+    guarded = np.full_like(est, np.nan)
+    guarded[safe.index] = safe.value
+    guarded_tare = guarded[quiet].mean(axis=0)
 
     rows: dict[str, dict[str, Any]] = {}
     for sel_name, sel in (("all", ok), ("contact", contact & ok)):
@@ -252,6 +277,7 @@ def run(data: Path, quick: bool, seed: int) -> dict[str, Any]:
             "hybrid (tared)": U.rmse((hybrid - hyb_tare)[sel], truth[sel]),
             "model-based (as estimated)": U.rmse(est[sel], truth[sel]),
             "hybrid (as estimated)": U.rmse(hybrid[sel], truth[sel]),
+            "hybrid, OOD → model-based (tared)": U.rmse((guarded - guarded_tare)[sel], truth[sel]),
             "UR log_tcp_force (tared)": U.rmse((ur - ur_tare)[sel], truth[sel]),
         }
     mb, hy = rows["all"]["model-based (tared)"], rows["all"]["hybrid (tared)"]
@@ -267,6 +293,7 @@ def run(data: Path, quick: bool, seed: int) -> dict[str, Any]:
         "rows_validation": len(va),
         "gain_source": gain_source,
         "features": list(spec.names),
+        "signals": list(signals),
         "hidden": list(hidden),
         "weight_decay": wd,
         "selection": selection,
@@ -317,7 +344,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print(
         f"  MLP {'×'.join(map(str, out['hidden']))} (weight decay {out['weight_decay']:g}), "
         f"{out['members']} members, features "
-        f"{', '.join(SIGNALS)} (filtered), best epochs {out['best_epoch']} of "
+        f"{', '.join(out['signals'])} (filtered), best epochs {out['best_epoch']} of "
         f"{out['epochs_max']}"
     )
     if out["selection"]:

@@ -29,3 +29,7 @@ def test_benchmark_quick():
     assert 0 < out["contact_samples"] <= out["samples"]
     assert out["rows_train"] > 0 and out["rows_validation"] > 0
     assert 0.0 <= out["ood_share_test"] <= 1.0
+    # the guarded hybrid falls back to the model-based force where the input is flagged
+    guarded = out["rmse"]["all"]["hybrid, OOD → model-based (tared)"]
+    if out["ood_share_test"] == 1.0:
+        assert guarded["vector"] == pytest.approx(out["model_based"]["vector"], rel=1e-9)
