@@ -170,7 +170,11 @@ class TactileRecording:
         rows, cols, pitch [m]: the grid; taxel_area [m²].
         taxel_positions: (rows·cols, 3) [m], taxel centres on the pad surface, index r·cols + c.
         true_force: (N, 3) [N], total force the object applies to the pad (F_z < 0 pressing).
-        true_cop: (N, 3) [m], centre of pressure on the pad surface (NaN without contact).
+        true_cop: (N, 3) [m], centre of pressure on the pad surface (NaN without contact):
+            the force-weighted mean of the taxel centres, what noise-free frames give.
+        contact_point: (N, 3) [m], the point of the pad surface under the object's centre
+            (NaN without contact): the physical truth a centre of pressure estimates (the
+            sphere's imprint is symmetric about it).
         relative_velocity: (N, 3) [m/s], object velocity relative to the pad.
         slip: (N,) bool, relative tangential speed above the threshold.
         slip_onset: first slip frame time [s], None if it never slips.
@@ -190,6 +194,7 @@ class TactileRecording:
     taxel_positions: FloatArray
     true_force: FloatArray
     true_cop: FloatArray
+    contact_point: FloatArray
     relative_velocity: FloatArray
     slip: np.ndarray[Any, np.dtype[np.bool_]]
     slip_onset: float | None
@@ -304,6 +309,7 @@ def simulate_slip(scenario: SlipScenario) -> TactileRecording:
     t = np.zeros(n_frames)
     f_taxel = np.zeros((n_frames, n_tax, 3))
     vel = np.zeros((n_frames, 3))
+    centre = np.zeros((n_frames, 3))
     cmd_n, cmd_t = np.zeros(n_frames), np.zeros(n_frames)
     limit_fraction = np.zeros(n_frames)
     f6 = np.zeros(6)
@@ -328,6 +334,7 @@ def simulate_slip(scenario: SlipScenario) -> TactileRecording:
         if step % every == 0:
             t[k], cmd_n[k], cmd_t[k] = time, f_n, f_t
             vel[k] = d.qvel[:3]
+            centre[k] = d.xpos[body]
             at_limit = loaded = 0
             for j in range(d.ncon):
                 c = d.contact[j]
@@ -344,7 +351,7 @@ def simulate_slip(scenario: SlipScenario) -> TactileRecording:
             k += 1
         mujoco.mj_Euler(m, d)
 
-    return _recording(sc, taxels, t, f_taxel, vel, cmd_n, cmd_t, limit_fraction)
+    return _recording(sc, taxels, t, f_taxel, vel, centre, cmd_n, cmd_t, limit_fraction)
 
 
 def _recording(
@@ -353,6 +360,7 @@ def _recording(
     t: FloatArray,
     f_taxel: FloatArray,
     vel: FloatArray,
+    centre: FloatArray,
     cmd_n: FloatArray,
     cmd_t: FloatArray,
     limit_fraction: FloatArray,
@@ -371,15 +379,18 @@ def _recording(
     with np.errstate(invalid="ignore", divide="ignore"):
         cop = (w @ taxels) / total[:, None]
     cop[total <= 0] = np.nan
+    point = np.column_stack([centre[:, :2], np.zeros(n)])
+    point[total <= 0] = np.nan
     slip = np.hypot(vel[:, 0], vel[:, 1]) > sc.slip_threshold
     onset = float(t[np.argmax(slip)]) if slip.any() else None
-    arrays = [t, pressure, shear, taxels, true_force, cop, vel, slip, cmd_n, cmd_t, limit_fraction]
+    arrays = [t, pressure, shear, taxels, true_force, cop, point, vel, slip, cmd_n, cmd_t,
+              limit_fraction]  # fmt: skip
     for a in arrays:
         a.setflags(write=False)
     return TactileRecording(
         t=t, pressure=pressure, shear=shear, rows=sc.rows, cols=sc.cols, pitch=sc.pitch,
         taxel_area=area, taxel_positions=taxels, true_force=true_force, true_cop=cop,
-        relative_velocity=vel, slip=slip, slip_onset=onset, normal_force=cmd_n,
+        contact_point=point, relative_velocity=vel, slip=slip, slip_onset=onset, normal_force=cmd_n,
         tangential_force=cmd_t, limit_fraction=limit_fraction, friction=sc.friction,
         slip_threshold=sc.slip_threshold,
     )  # fmt: skip

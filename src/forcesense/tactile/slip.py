@@ -8,19 +8,31 @@ threshold:
   least-squares line through its positions over the last ``window`` seconds [m/s], over
   ``speed_threshold``;
 * **pattern change**: the rate at which the pressure *pattern* changes, ‖Δp⊥‖ / (‖p‖·Δt)
-  [1/s], where Δp⊥ is the frame-to-frame change of the taxel pressures with its component
-  along p removed (a press that grows or shrinks without moving changes p along itself
-  only), averaged over ``window``, over ``pattern_threshold``. An object sliding over the
-  skin moves its imprint from taxel to taxel;
+  [1/s], where Δp is the change of the taxel pressures over the last ``window`` seconds
+  and Δp⊥ its part orthogonal to p (a press that grows or shrinks without moving changes p
+  along itself only), over ``pattern_threshold``. An object sliding over the skin moves
+  its imprint from taxel to taxel; a difference over the window, not frame to frame, keeps
+  the taxel noise from dominating;
 * **vibration**: the energy of the total force above ``vibration_cutoff`` [Hz] (the
   difference of two exponential averages, a first-order band) over its running baseline in
-  the stick phase, over ``vibration_threshold`` (the micro-vibrations of stick-slip);
+  the stick phase (once it holds about 0.7·``noise_time`` of stick), over
+  ``vibration_threshold`` (the micro-vibrations of stick-slip);
 * **friction ratio** (three-axis taxels only): |F_t| / F_n against the friction coefficient,
   known (``friction``) or learnt from the slips seen so far (:func:`estimate_friction`).
 
+The motion and pattern thresholds adapt to the sensor's noise: each is at least
+``noise_factor`` × the RMS of its cue over the stick phase seen so far (an exponential
+average over ``noise_time``), so a noisier array raises them instead of flagging noise.
 Slip is declared when the motion or the pattern cue exceeds 1 for ``confirm`` consecutive
-frames, or when the friction ratio reaches (1 − ``incipient_margin``/3)·μ while the
-motion or pattern cue is above ½; incipient slip (the warning before gross slip) when the
+frames. Neither counts during the first ``settle`` seconds of a contact, nor until the
+normal force has been steady for ``settle`` seconds (its relative rate of change over the
+window below ``steady_rate``): an
+imprint that grows or shrinks changes its shape, and on a discrete grid its centre of
+pressure moves by a few hundredths of the pitch whenever a rim taxel enters or leaves, with
+no slip at all (the motion cue restarts its window when the force settles). A grip that
+loosens slowly (below ``steady_rate``) is still watched. Slip is also declared when the
+friction ratio reaches (1 − ``incipient_margin``/3)·μ while the motion or pattern cue is
+above ½; incipient slip (the warning before gross slip) when the
 ratio exceeds (1 − ``incipient_margin``)·μ or the vibration cue exceeds 1 without
 motion. The state holds until the cues have stayed quiet for ``release`` seconds. The
 confidence is s²/(1 + s²) of the largest normalized cue s (½ at the threshold). Without
@@ -61,11 +73,16 @@ class SlipConfig:
         min_force: total normal force below which there is no contact [N].
         confirm: frames a motion or pattern cue must stay above 1 [-].
         release: quiet time after which a slip ends [s].
+        settle: time after a contact's onset without slip decisions [s].
+        steady_rate: |Ḟ|/F below which the normal force counts as steady [1/s].
+        noise_factor: the motion and pattern thresholds are at least this × their cue's RMS
+            in the stick phase [-].
+        noise_time: time constant of that RMS [s].
     """
 
     window: float = 0.008
-    speed_threshold: float = 0.004
-    pattern_threshold: float = 3.0
+    speed_threshold: float = 0.002
+    pattern_threshold: float = 1.5
     vibration_cutoff: float = 60.0
     vibration_threshold: float = 6.0
     friction: float | None = None
@@ -73,10 +90,15 @@ class SlipConfig:
     min_force: float = 0.1
     confirm: int = 2
     release: float = 0.03
+    settle: float = 0.03
+    steady_rate: float = 5.0
+    noise_factor: float = 4.0
+    noise_time: float = 0.1
 
     def __post_init__(self) -> None:
         for key in ("window", "speed_threshold", "pattern_threshold", "vibration_cutoff",
-                    "vibration_threshold", "release"):  # fmt: skip
+                    "vibration_threshold", "release", "settle", "steady_rate", "noise_factor",
+                    "noise_time"):  # fmt: skip
             v = getattr(self, key)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise InputError(f"{key} must be a number > 0, got {v!r}", field=key)
@@ -149,6 +171,9 @@ class FrictionEstimate:
     n_frames: int
 
 
+_MIN_LEARNT_MU = 0.05  # a slip onset at a lower |F_t|/F_n teaches no friction coefficient
+
+
 def _ratio(result: FrameResult) -> float:
     shear = [c.shear for c in result.contacts if c.shear is not None]
     if not shear or result.total_force <= 0:
@@ -174,10 +199,12 @@ class SlipDetector:
         """Forget the stream (the learnt friction coefficients are kept)."""
         self._t_last: float | None = None
         self._cop: deque[tuple[float, np.ndarray]] = deque()
-        self._pattern: deque[tuple[float, float]] = deque()
-        self._p_last: np.ndarray | None = None
+        self._frames: deque[tuple[float, np.ndarray, float]] = deque()
+        self._contact_since: float | None = None
+        self._steady_since: float | None = None
+        self._ms_speed = self._ms_pattern = self._ms_weight = 0.0
         self._fast = self._slow = 0.0
-        self._baseline: float | None = None
+        self._vib_energy = self._vib_weight = self._vib_now = 0.0
         self._above = 0
         self._slip = False
         self._onset: float | None = None
@@ -215,65 +242,90 @@ class SlipDetector:
         contact = result.total_force >= cfg.min_force and bool(np.all(np.isfinite(result.cop)))
         if not contact:
             return self._no_contact(t)
-        p = np.asarray(result.pressure, dtype=float)
+        p = np.where(self._in_contact(result), np.asarray(result.pressure, dtype=float), 0.0)
+        if self._contact_since is None:
+            self._contact_since = t
         if self._normal is None:
             self._normal = self._plane_normal(result)
-        # motion: the slope of the CoP over the window, in the sensor plane
+        # a steady normal force over the window?
+        f = float(result.total_force)
+        self._frames.append((t, p, f))
+        while self._frames[0][0] < t - cfg.window:
+            self._frames.popleft()
+        t_old, p_old, f_old = self._frames[0]
+        steady = t > t_old and abs(f - f_old) < cfg.steady_rate * f * (t - t_old)
+        # motion: the slope of the CoP over the window (restarted while the force changes)
+        if not steady:
+            self._cop.clear()
+            self._steady_since = None
+        elif self._steady_since is None:
+            self._steady_since = t
         self._cop.append((t, np.asarray(result.cop, dtype=float)))
         while self._cop and self._cop[0][0] < t - cfg.window:
             self._cop.popleft()
-        speed = self._speed()
-        # pattern change
-        rate = 0.0
-        if self._p_last is not None and dt is not None:
-            dp = p - self._p_last
-            pp = float(p @ p)
-            if pp > 0:
-                dp -= (float(dp @ p) / pp) * p
-                rate = float(np.linalg.norm(dp) / math.sqrt(pp) / dt)
-        self._p_last = p
-        self._pattern.append((t, rate))
-        while self._pattern and self._pattern[0][0] < t - cfg.window:
-            self._pattern.popleft()
-        pattern = float(np.mean([r for _, r in self._pattern]))
+        speed = self._speed(0.75 * cfg.window)
+        # pattern change over the window
+        pattern = 0.0
+        pp = float(p @ p)
+        if steady and pp > 0:
+            dp = p - p_old
+            dp -= (float(dp @ p) / pp) * p
+            pattern = float(np.linalg.norm(dp) / math.sqrt(pp) / (t - t_old))
         # vibration: band energy of the total force
         vib = 0.0
-        f = float(result.total_force)
         if dt is not None:
             a_fast = 1.0 - math.exp(-2 * math.pi * cfg.vibration_cutoff * 4 * dt)
             a_slow = 1.0 - math.exp(-2 * math.pi * cfg.vibration_cutoff * dt)
             self._fast += a_fast * (f - self._fast)
             self._slow += a_slow * (f - self._slow)
-            energy = (self._fast - self._slow) ** 2
-            if self._baseline is None:
-                self._baseline = energy
-            vib = energy / max(self._baseline, 1e-12 * f * f + 1e-18)
+            e_raw = (self._fast - self._slow) ** 2
+            self._vib_now += (1.0 - math.exp(-dt / cfg.window)) * (e_raw - self._vib_now)
+            energy = self._vib_now  # the band energy averaged over about one window
+            if self._vib_weight >= 0.5:  # a baseline of at least ~0.7·noise_time of stick
+                base = self._vib_energy / self._vib_weight  # bias-corrected stick baseline
+                vib = energy / max(base, 1e-12 * f * f + 1e-18)
         else:
             self._fast = self._slow = f
         ratio = _ratio(result)
         cues = SlipCues(speed, pattern, vib, ratio)
-        s_motion = max(speed / cfg.speed_threshold, pattern / cfg.pattern_threshold)
+        w = max(self._ms_weight, 1e-12)  # bias correction of the averages' start from 0
+        thr_speed = max(cfg.speed_threshold, cfg.noise_factor * math.sqrt(self._ms_speed / w))
+        thr_pattern = max(cfg.pattern_threshold,
+                          cfg.noise_factor * math.sqrt(self._ms_pattern / w))  # fmt: skip
+        s_motion = max(speed / thr_speed, pattern / thr_pattern)
         mu = self.friction
         s_ratio = ratio / mu if (mu is not None and math.isfinite(ratio)) else 0.0
+        settled = (t - self._contact_since >= cfg.settle and self._steady_since is not None
+                   and t - self._steady_since >= cfg.settle)  # fmt: skip
+        if not settled:
+            s_motion = vib = 0.0
         self._above = self._above + 1 if s_motion >= 1.0 else 0
         near_limit = s_ratio >= 1.0 - cfg.incipient_margin / 3
         slip_now = self._above >= cfg.confirm or (near_limit and s_motion >= 0.5)
         if slip_now:
             if not self._slip:
                 self._slip, self._onset = True, t
-                if math.isfinite(ratio):
-                    self._mu_learnt.append(max(self._ratio_max, ratio))
+                mu_here = max(self._ratio_max, ratio) if math.isfinite(ratio) else math.nan
+                if mu_here >= _MIN_LEARNT_MU:  # a real pull, not shear noise
+                    self._mu_learnt.append(mu_here)
             self._quiet_since = None
-        elif self._slip:
+        elif self._slip and settled:  # while the cues are gated the slip state holds
             if s_motion < 0.5:
                 self._quiet_since = t if self._quiet_since is None else self._quiet_since
                 if t - self._quiet_since >= cfg.release:
                     self._slip, self._onset, self._quiet_since = False, None, None
             else:
                 self._quiet_since = None
+        if not self._slip and steady and dt is not None and s_motion < 1.0 and speed > 0:
+            a = 1.0 - math.exp(-dt / cfg.noise_time)
+            self._ms_speed += a * (speed * speed - self._ms_speed)
+            self._ms_pattern += a * (pattern * pattern - self._ms_pattern)
+            self._ms_weight += a * (1.0 - self._ms_weight)
         if not self._slip:
-            if self._baseline is not None and dt is not None and vib < cfg.vibration_threshold:
-                self._baseline += 0.01 * ((self._fast - self._slow) ** 2 - self._baseline)
+            if steady and dt is not None and dt > 0 and vib < cfg.vibration_threshold:
+                a = 1.0 - math.exp(-dt / cfg.noise_time)
+                self._vib_energy += a * (e_raw - self._vib_energy)
+                self._vib_weight += a * (1.0 - self._vib_weight)
             if math.isfinite(ratio):
                 self._ratio_max = max(self._ratio_max, ratio)
         incipient = not self._slip and (
@@ -290,14 +342,21 @@ class SlipDetector:
     # --------------------------------------------------------------------------- internals
     def _no_contact(self, t: float) -> SlipState:
         self._cop.clear()
-        self._pattern.clear()
-        self._p_last = None
+        self._frames.clear()
+        self._contact_since = self._steady_since = None
         self._above = 0
         self._slip, self._onset, self._quiet_since = False, None, None
         self._ratio_max = 0.0
-        self._baseline = None
+        self._vib_energy = self._vib_weight = self._vib_now = 0.0
         nan = math.nan
         return SlipState(t, False, False, 0.0, None, SlipCues(0.0, 0.0, 0.0, nan), False)
+
+    @staticmethod
+    def _in_contact(result: FrameResult) -> np.ndarray:
+        mask = np.zeros(len(result.pressure), dtype=bool)
+        for c in result.contacts:
+            mask[c.taxels] = True
+        return mask
 
     @staticmethod
     def _plane_normal(result: FrameResult) -> np.ndarray | None:
@@ -305,8 +364,8 @@ class SlipDetector:
         n = float(np.linalg.norm(w))
         return None if n == 0 else w / n
 
-    def _speed(self) -> float:
-        if len(self._cop) < 3:
+    def _speed(self, span: float) -> float:
+        if len(self._cop) < 3 or self._cop[-1][0] - self._cop[0][0] < span:
             return 0.0
         ts = np.array([t for t, _ in self._cop])
         xs = np.array([x for _, x in self._cop])
