@@ -152,3 +152,18 @@ def test_bad_frames_are_refused_and_change_nothing(pad):
             SlipConfig(**bad)
     with pytest.raises(InputError, match="shear"):
         estimate_friction([pad.process(p, t=0.0)], 0.0)
+
+
+def test_the_simulation_benchmark_runs_in_quick_mode():
+    pytest.importorskip("mujoco")
+    from benchutil import check_finite, run_quick
+
+    out = run_quick("bench_tactile_sim.py")
+    assert out["benchmark"] == "tactile_sim" and out["quick"] and out["trials"] == 6
+    check_finite(out["cop_error_pitch"])
+    assert 0 <= out["cop_error_pitch"]["median"] <= out["cop_error_pitch"]["p95"] <= 0.5
+    for key in ("detector", "baseline"):
+        s = out["slip"][key]
+        assert 0 <= s["accuracy"] <= 1 and 0 <= s["frame_accuracy"] <= 1
+        assert s["slip_trials_right"] + s["stable_trials_right"] == round(6 * s["accuracy"])
+    assert set(out["pass"]) == {"cop_tenth_pitch", "slip_accuracy_96", "latency_20ms"}
