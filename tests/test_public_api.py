@@ -53,6 +53,16 @@ MODULES = [
     "forcesense.viz",
     "forcesense.viz.touch",
     "forcesense.viz.touch_rrd",
+    "forcesense.viz.tactile",
+    "forcesense.learned.streaming",
+    "forcesense.tactile",
+    "forcesense.tactile.taxel",
+    "forcesense.tactile.calibration",
+    "forcesense.tactile.array",
+    "forcesense.tactile.slip",
+    "forcesense.tactile.sim",
+    "forcesense.tactile.explore",
+    "forcesense.tactile.primitives",
 ]
 
 
