@@ -4,9 +4,13 @@ Data (:func:`forcesense.learned.generate.generate`): the MuJoCo twin of the Pand
 link's mass scaled by U(0.9, 1.1) and its centre of mass moved by up to 5 mm (one robot, the
 same in every recording: the robot the estimators are trained for), unmodelled joint
 friction (0.5 N·m Coulomb, 0.2 N·m·s/rad viscous),
-sensor noise, random smooth motion (30 % of the speed limits) and random pushes of 3–30 N on
-the hand (0.5–2 s each, 0.3 per second); 120 recordings of 10 s (``--recordings``). Split by
-recording: 60 % train, 20 % validation (early stopping), 20 % held-out test.
+sensor noise, random smooth motion (30 % of the speed limits, about a new random centre per
+recording) and random pushes of 3–30 N on the hand (0.5–2 s each, ``--contact-rate`` per
+second, default 1); 4,000 recordings of 2 s (``--recordings``, ``--duration``): many short
+recordings cover far more of the configuration space than a few long ones (the pure network's
+limit; 120 recordings of 10 s gave it 4.3 N). Split by recording: 60 % train, 20 % validation
+(early stopping), 20 % held-out test; the networks train on every ``--every``-th sample
+(default 4: neighbouring 1 kHz samples are near-copies), the test uses every sample.
 
 Estimators of the force on the hand (world axes), scored against the true contact force on
 the held-out recordings:
@@ -76,16 +80,19 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--recordings", type=int, default=120, help="recordings of 10 s (full run)")
+    p.add_argument("--recordings", type=int, default=4000, help="recordings (full run)")
+    p.add_argument("--duration", type=float, default=2.0, help="seconds per recording")
+    p.add_argument("--contact-rate", type=float, default=1.0, help="pushes per second")
+    p.add_argument("--every", type=int, default=4, help="train on every N-th sample")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
-    n, duration = (6, 3.0) if args.quick else (args.recordings, 10.0)
-    cfg = GenerationConfig(duration=duration, links=(HAND,))
+    n, duration = (6, 3.0) if args.quick else (args.recordings, args.duration)
+    every = 1 if args.quick else args.every
+    cfg = GenerationConfig(duration=duration, links=(HAND,), contact_rate=args.contact_rate)
     recs = generate(cfg, n, seed=1000 * args.seed, workers=args.workers)
     t_gen = time.perf_counter() - t0
     robot = load_robot("panda")
     tau_model = model_based_tau_ext(robot, recs)
-    base = [hand_forces(robot, np.asarray(r.q), t) for r, t in zip(recs, tau_model, strict=True)]
     truth = [true_forces(r) for r in recs]
     spec = FeatureSpec.for_recording(recs[0], SIGNALS)
     tcfg = TrainConfig(epochs=8 if args.quick else 150, patience=3 if args.quick else 12,
@@ -101,10 +108,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         else:
             data = make_training_set(recs, spec, "tau_ext", base=tau_model)
         tr, va, te = split_by_recording(data, (0.6, 0.2, 0.2), seed=args.seed)
+        tr, va = (d.subset(np.flatnonzero(d.t >= 0)[::every]) for d in (tr, va))
+        del data
         est = LearnedEstimator.fit(tr, va, model=model, config=tcfg, n_members=members)
         fits[kind] = (est, te, len(tr))
     t_fit = time.perf_counter() - t1
     test_ids = sorted(set(fits["hybrid"][1].recording.tolist()))
+    base = {i: hand_forces(robot, np.asarray(recs[i].q), tau_model[i]) for i in test_ids}
     errs: dict[str, list[np.ndarray]] = {"model_based": [], "pure": [], "hybrid": []}
     contact: list[np.ndarray] = []
     ood = []
@@ -124,7 +134,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     on = np.concatenate(contact)
     res_contact = {k: rmse(np.vstack(v)[on]) if on.any() else None for k, v in errs.items()}
     out: dict[str, Any] = {
-        "recordings": n, "duration_s": duration,
+        "recordings": n, "duration_s": duration, "contact_rate": args.contact_rate,
+        "train_every": every,
         "samples_train": fits["hybrid"][2],
         "test_recordings": test_ids, "members": members, "hidden": list(model.hidden),
         "force_rmse_N": res, "force_rmse_in_contact_N": res_contact,

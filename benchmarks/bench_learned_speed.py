@@ -2,7 +2,7 @@
 
 Inference: one feature vector of the Panda (x = [i, q, q̇, q̈], 28 values) through a 64×64
 tanh MLP to τ_ext (7 values), one sample per call on one core: the pure-NumPy path
-(:class:`~forcesense.learned.export.NumpyMLP`), ONNX Runtime
+(:class:`~forcesense.learned.numpy_mlp.NumpyMLP`), ONNX Runtime
 (:class:`~forcesense.learned.export.OnnxEstimator`, one thread) and, as the baseline, the
 same network in PyTorch (``torch.no_grad``, one thread). Median and 99th percentile of
 10,000 calls (quick: 1,000). Beside them, the whole per-sample step of a real-time loop:
@@ -36,9 +36,10 @@ from typing import Any
 import numpy as np
 
 from forcesense.learned.estimator import LearnedEstimator
-from forcesense.learned.export import NumpyMLP, OnnxEstimator, _mlp_layers, export_onnx
+from forcesense.learned.export import OnnxEstimator, export_onnx
 from forcesense.learned.features import FeatureSpec
 from forcesense.learned.models import MLPConfig
+from forcesense.learned.numpy_mlp import NumpyMLP, _mlp_layers
 from forcesense.learned.ood import InputDistribution
 from forcesense.learned.streaming import LearnedStream
 from forcesense.learned.train import TrainConfig, train

@@ -8,11 +8,11 @@ pytest.importorskip("torch")
 from forcesense.errors import InputError
 from forcesense.learned.dataset import make_training_set, split_by_recording
 from forcesense.learned.estimator import LearnedEstimator
-from forcesense.learned.export import ModelFileError
 from forcesense.learned.features import FeatureSpec, FeatureSpecMismatch
 from forcesense.learned.generate import GenerationConfig, generate
 from forcesense.learned.hybrid import model_based_tau_ext
 from forcesense.learned.models import MLPConfig
+from forcesense.learned.numpy_mlp import ModelFileError
 from forcesense.learned.ood import InputDistribution
 from forcesense.learned.train import TrainConfig
 from forcesense.robot import load_robot

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from forcesense.errors import InputError, NonFiniteError, ShapeError
-from forcesense.learned.export import ModelFileError, NumpyMLP, save_mlp_npz
 from forcesense.learned.models import MLPConfig, SequenceConfig
+from forcesense.learned.numpy_mlp import ModelFileError, NumpyMLP, save_mlp_npz
 
 torch = pytest.importorskip("torch")
 
@@ -293,7 +293,7 @@ def test_numpy_inference_imports_neither_torch_nor_onnx(small_mlp, tmp_path) -> 
     path = save_mlp_npz(r, tmp_path / "m.npz", metadata={})
     code = (
         "import sys, numpy as np\n"
-        "from forcesense.learned.export import NumpyMLP\n"
+        "from forcesense.learned.numpy_mlp import NumpyMLP\n"
         f"m = NumpyMLP.load({str(path)!r})\n"
         "m(np.zeros(4)); m.predict(np.zeros((3, 4)))\n"
         "bad = [k for k in ('torch', 'onnx', 'onnxruntime') if k in sys.modules]\n"

@@ -5,7 +5,7 @@
 * the :class:`~forcesense.learned.features.FeatureSpec` (robot, joint order, signals,
   history), checked against every recording and feature matrix given;
 * an ensemble of MLPs (:func:`~forcesense.learned.train.train_ensemble`), evaluated in pure
-  NumPy (:class:`~forcesense.learned.export.NumpyMLP`, no torch at run time): the estimate is
+  NumPy (:class:`~forcesense.learned.numpy_mlp.NumpyMLP`, no torch at run time): the estimate is
   the members' mean, its uncertainty their spread;
 * whether it is **hybrid**: its output is then a correction added to a model-based estimate
   given at run time (``base``), as trained (:mod:`.dataset`);
@@ -38,8 +38,9 @@ from forcesense._atomic import atomic_write_bytes
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError
 from forcesense.learned.dataset import TrainingSet
-from forcesense.learned.export import ModelFileError, NumpyMLP, _mlp_layers, export_onnx
+from forcesense.learned.export import export_onnx
 from forcesense.learned.features import FeatureSpec, FeatureSpecMismatch
+from forcesense.learned.numpy_mlp import ModelFileError, NumpyMLP, _mlp_layers
 from forcesense.learned.ood import InputDistribution
 from forcesense.recording import Recording
 

@@ -1,17 +1,13 @@
-"""Deployment formats for trained estimators: a pure-NumPy ``.npz`` MLP and ONNX.
+"""ONNX export of trained estimators and ONNX Runtime inference.
 
-Both formats take *raw* features and return targets in their *original* units: the
-normalization of :class:`~forcesense.learned.train.TrainResult` is part of the file. Both carry an
-opaque, caller-given ``metadata`` dict (e.g. the feature spec) as a JSON string.
-
-* :func:`save_mlp_npz` / :class:`NumpyMLP`: MLPs only. Loading uses
-  ``np.load(allow_pickle=False)``, so a file can never execute code; inference is float64 NumPy
-  and imports neither torch nor onnx, fast enough for a 1 kHz control loop (a few microseconds per
-  single sample for the default 2x64 network).
-* :func:`export_onnx` / :class:`OnnxEstimator`: MLPs are written node by node with
-  ``onnx.helper`` (Sub, Div, Gemm, Tanh/Relu, Mul, Add); sequence models (GRU and conv) go through
-  torch's TorchScript-based exporter (``torch.onnx.export(dynamo=False)``), which needs no extra
-  package. ONNX graphs compute in float32.
+:func:`export_onnx` writes a trained model (:class:`~forcesense.learned.train.TrainResult`)
+with its normalization, so the graph takes *raw* features and returns targets in their
+*original* units, and carries an opaque, caller-given ``metadata`` dict (e.g. the feature
+spec) as a JSON string. MLPs are written node by node with ``onnx.helper`` (Sub, Div, Gemm,
+Tanh/Relu, Mul, Add); sequence models (GRU and conv) go through torch's TorchScript-based
+exporter (``torch.onnx.export(dynamo=False)``), which needs no extra package. ONNX graphs
+compute in float32. :class:`OnnxEstimator` runs a file with ONNX Runtime (one thread). The
+pure-NumPy path for MLPs: :mod:`forcesense.learned.numpy_mlp`.
 """
 
 from __future__ import annotations
@@ -21,9 +17,7 @@ import io
 import json
 import os
 import warnings
-import zipfile
-import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -32,344 +26,19 @@ from numpy.typing import ArrayLike
 
 from forcesense._atomic import atomic_write_bytes
 from forcesense._validate import FloatArray, as_float_array
-from forcesense.errors import InputError, MissingDependencyError, NonFiniteError, ShapeError
+from forcesense.errors import InputError, MissingDependencyError
+from forcesense.learned.numpy_mlp import (
+    META_KEY,
+    MODEL_KEY,
+    ModelFileError,
+    _metadata_json,
+    _mlp_layers,
+)
 
-__all__ = [
-    "ModelFileError",
-    "NumpyMLP",
-    "OnnxEstimator",
-    "export_onnx",
-    "save_mlp_npz",
-]
+__all__ = ["OnnxEstimator", "export_onnx"]
 
-NPZ_FORMAT = "forcesense-mlp"
-NPZ_VERSION = 1
 ONNX_OPSET = 17
 ONNX_IR_VERSION = 8
-META_KEY = "forcesense_metadata"
-MODEL_KEY = "forcesense_model"
-_ACTIVATIONS = ("tanh", "relu")
-
-
-class ModelFileError(InputError):
-    """A model file (``.npz`` or ``.onnx``) is missing, corrupted, hostile or inconsistent.
-
-    Attributes:
-        path: the file.
-    """
-
-    def __init__(self, message: str, *, path: str | os.PathLike[str]) -> None:
-        super().__init__(f"{path}: {message}", field="path")
-        self.path = str(path)
-
-
-def _metadata_json(metadata: Mapping[str, Any]) -> str:
-    if not isinstance(metadata, Mapping):
-        raise InputError(
-            f"metadata must be a dict, got {type(metadata).__name__}", field="metadata"
-        )
-    try:
-        return json.dumps(dict(metadata), sort_keys=True, allow_nan=False)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"metadata must be JSON-serializable: {exc}", field="metadata") from None
-
-
-def _mlp_layers(result: Any) -> tuple[list[FloatArray], list[FloatArray], str]:
-    """Weights ``(out, in)``, biases and activation of an MLP TrainResult, in float64."""
-    from forcesense.learned.models import MLPConfig, require_torch
-
-    torch = require_torch()
-    cfg = getattr(result, "model_cfg", None)
-    if not isinstance(cfg, MLPConfig):
-        raise InputError(
-            f"this export needs an MLP TrainResult, got model_cfg {type(cfg).__name__}",
-            field="result",
-        )
-    linears = [m for m in result.model.modules() if isinstance(m, torch.nn.Linear)]
-    ws = [m.weight.detach().double().cpu().numpy().copy() for m in linears]
-    bs = [m.bias.detach().double().cpu().numpy().copy() for m in linears]
-    return ws, bs, cfg.activation
-
-
-def save_mlp_npz(result: Any, path: str | os.PathLike[str], *, metadata: Mapping[str, Any]) -> Path:
-    """Write an MLP's weights, normalization, architecture and metadata to ``path`` atomically.
-
-    Args:
-        result: a :class:`~forcesense.learned.train.TrainResult` of an :class:`MLPConfig` model.
-        path: the ``.npz`` file (written as given, no suffix added).
-        metadata: JSON-serializable dict stored verbatim (feature spec, units, robot, ...).
-
-    Returns:
-        The path written.
-
-    Raises:
-        InputError: not an MLP result, or metadata not JSON-serializable.
-        MissingDependencyError: torch is not installed.
-    """
-    meta = _metadata_json(metadata)
-    ws, bs, activation = _mlp_layers(result)
-    arrays: dict[str, Any] = {
-        "format": np.array(NPZ_FORMAT),
-        "version": np.array(NPZ_VERSION, dtype=np.int64),
-        "activation": np.array(activation),
-        "n_layers": np.array(len(ws), dtype=np.int64),
-        "x_mean": np.asarray(result.x_mean, dtype=np.float64),
-        "x_std": np.asarray(result.x_std, dtype=np.float64),
-        "y_mean": np.asarray(result.y_mean, dtype=np.float64),
-        "y_std": np.asarray(result.y_std, dtype=np.float64),
-        "metadata": np.array(meta),
-    }
-    for i, (w, b) in enumerate(zip(ws, bs, strict=True)):
-        arrays[f"W{i}"] = w
-        arrays[f"b{i}"] = b
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    return atomic_write_bytes(path, buf.getvalue())
-
-
-class NumpyMLP:
-    """Pure-NumPy float64 inference of an MLP saved by :func:`save_mlp_npz`.
-
-    ``y = (W_L act(... act(W_1 (x - x_mean) / x_std + b_1) ...) + b_L) * y_std + y_mean``.
-    Single-sample calls reuse preallocated buffers, so one instance must not be called from
-    several threads at once (make one per thread).
-    """
-
-    def __init__(
-        self,
-        weights: Sequence[ArrayLike],
-        biases: Sequence[ArrayLike],
-        activation: str,
-        x_mean: ArrayLike,
-        x_std: ArrayLike,
-        y_mean: ArrayLike,
-        y_std: ArrayLike,
-        metadata: Mapping[str, Any] | None = None,
-    ) -> None:
-        """Build from arrays; weights are ``(out, in)`` as in ``torch.nn.Linear``.
-
-        Raises:
-            InputError: unknown activation, inconsistent shapes, NaN/Inf or non-positive std.
-        """
-        if activation not in _ACTIVATIONS:
-            raise InputError(
-                f"unknown activation {activation!r}; use one of: {', '.join(_ACTIVATIONS)}",
-                field="activation",
-            )
-        if len(weights) == 0 or len(weights) != len(biases):
-            raise ShapeError(
-                "weights and biases must be non-empty and of equal length", field="weights"
-            )
-        ws = [as_float_array(w, f"W{i}", ndim=2) for i, w in enumerate(weights)]
-        bs = [as_float_array(b, f"b{i}", ndim=1) for i, b in enumerate(biases)]
-        width = ws[0].shape[1]
-        self._d_in = int(width)
-        for i, (w, b) in enumerate(zip(ws, bs, strict=True)):
-            if w.shape[1] != width or b.shape[0] != w.shape[0]:
-                raise ShapeError(
-                    f"layer {i}: weight {w.shape} and bias {b.shape} do not follow a layer of "
-                    f"width {width}",
-                    field=f"W{i}",
-                )
-            width = w.shape[0]
-        self._d_out = int(width)
-        norm = {}
-        for name, value, size in (
-            ("x_mean", x_mean, self._d_in),
-            ("x_std", x_std, self._d_in),
-            ("y_mean", y_mean, self._d_out),
-            ("y_std", y_std, self._d_out),
-        ):
-            norm[name] = as_float_array(value, name, shape=(size,))
-        for name in ("x_std", "y_std"):
-            if np.any(norm[name] <= 0):
-                raise InputError(f"{name} must be positive", field=name)
-        self._activation = activation
-        self._metadata = dict(metadata or {})
-        self._x_mean = norm["x_mean"]
-        self._x_inv = 1.0 / norm["x_std"]
-        # Hidden layers as (W^T, b, buffer); output de-normalization folded into the last layer.
-        self._hidden = [
-            (np.ascontiguousarray(w.T), b, np.empty(w.shape[0]))
-            for w, b in zip(ws[:-1], bs[:-1], strict=True)
-        ]
-        self._w_out = np.ascontiguousarray(ws[-1].T * norm["y_std"])
-        self._b_out = bs[-1] * norm["y_std"] + norm["y_mean"]
-        self._xbuf = np.empty(self._d_in)
-        self._fbuf = np.empty(self._d_in, dtype=bool)
-        self._relu = activation == "relu"
-
-    @classmethod
-    def from_result(cls, result: Any, *, metadata: Mapping[str, Any] | None = None) -> NumpyMLP:
-        """Build from an MLP :class:`~forcesense.learned.train.TrainResult` (needs torch)."""
-        ws, bs, activation = _mlp_layers(result)
-        return cls(
-            ws, bs, activation, result.x_mean, result.x_std, result.y_mean, result.y_std, metadata
-        )
-
-    @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> NumpyMLP:
-        """Read a file written by :func:`save_mlp_npz`; never unpickles, never executes code.
-
-        Raises:
-            ModelFileError: missing, truncated or corrupted file, pickled objects, missing keys,
-                wrong shapes, NaN weights or bad metadata; the message names the file.
-        """
-        p = Path(path)
-        if not p.is_file():
-            raise ModelFileError("no such model file", path=p)
-        try:
-            with np.load(p, allow_pickle=False) as z:
-                if not isinstance(z, np.lib.npyio.NpzFile):
-                    raise ModelFileError("not an .npz archive", path=p)
-                data = {k: z[k] for k in z.files}
-        except ModelFileError:
-            raise
-        except ValueError as exc:
-            raise ModelFileError(
-                f"refused: the file holds pickled objects or is not an .npz archive ({exc})",
-                path=p,
-            ) from None
-        except (OSError, EOFError, zipfile.BadZipFile, zlib.error, KeyError) as exc:
-            raise ModelFileError(
-                f"cannot read the .npz archive, it is truncated or corrupted "
-                f"({type(exc).__name__}: {exc})",
-                path=p,
-            ) from None
-        return cls._from_arrays(data, p)
-
-    @classmethod
-    def _from_arrays(cls, data: dict[str, np.ndarray], p: Path) -> NumpyMLP:
-        def scalar(key: str, kind: str) -> Any:
-            if key not in data:
-                raise ModelFileError(f"missing key {key!r}", path=p)
-            a = data[key]
-            if a.shape != () or a.dtype.kind not in kind:
-                raise ModelFileError(
-                    f"key {key!r} must be a scalar, got {a.dtype} {a.shape}", path=p
-                )
-            return a.item()
-
-        if scalar("format", "U") != NPZ_FORMAT:
-            raise ModelFileError(f"not a {NPZ_FORMAT!r} file", path=p)
-        version = scalar("version", "iu")
-        if version != NPZ_VERSION:
-            raise ModelFileError(
-                f"unsupported format version {version} (this forcesense reads {NPZ_VERSION})",
-                path=p,
-            )
-        n_layers = scalar("n_layers", "iu")
-        if not 1 <= n_layers <= 1000:
-            raise ModelFileError(f"bad n_layers {n_layers}", path=p)
-        activation = scalar("activation", "U")
-        try:
-            metadata = json.loads(scalar("metadata", "U"))
-        except json.JSONDecodeError as exc:
-            raise ModelFileError(f"metadata is not valid JSON: {exc}", path=p) from None
-        if not isinstance(metadata, dict):
-            raise ModelFileError("metadata must be a JSON object", path=p)
-        keys = ["x_mean", "x_std", "y_mean", "y_std"]
-        keys += [f"{c}{i}" for i in range(n_layers) for c in "Wb"]
-        for key in keys:
-            if key not in data:
-                raise ModelFileError(f"missing key {key!r}", path=p)
-            if data[key].dtype.kind != "f":
-                raise ModelFileError(f"key {key!r} must hold floats, got {data[key].dtype}", path=p)
-        try:
-            return cls(
-                [data[f"W{i}"] for i in range(n_layers)],
-                [data[f"b{i}"] for i in range(n_layers)],
-                activation,
-                data["x_mean"],
-                data["x_std"],
-                data["y_mean"],
-                data["y_std"],
-                metadata,
-            )
-        except InputError as exc:
-            raise ModelFileError(f"invalid model: {exc}", path=p) from None
-
-    @property
-    def d_in(self) -> int:
-        """Number of input features."""
-        return self._d_in
-
-    @property
-    def d_out(self) -> int:
-        """Number of outputs."""
-        return self._d_out
-
-    @property
-    def activation(self) -> str:
-        """Hidden activation, ``"tanh"`` or ``"relu"``."""
-        return self._activation
-
-    @property
-    def metadata(self) -> dict[str, Any]:
-        """The caller's metadata dict saved with the model (a copy)."""
-        return copy.deepcopy(self._metadata)
-
-    def _one(self, x: FloatArray) -> FloatArray:
-        np.isfinite(x, out=self._fbuf)
-        if not self._fbuf.all():
-            as_float_array(x, "x")  # raises NonFiniteError naming the first bad index
-            raise NonFiniteError("x holds NaN/Inf", field="x")
-        h = self._xbuf
-        np.subtract(x, self._x_mean, out=h)
-        np.multiply(h, self._x_inv, out=h)
-        relu = self._relu
-        for w, b, out in self._hidden:
-            np.dot(h, w, out=out)
-            np.add(out, b, out=out)
-            if relu:
-                np.maximum(out, 0.0, out=out)
-            else:
-                np.tanh(out, out=out)
-            h = out
-        y = np.dot(h, self._w_out)
-        y += self._b_out
-        return y
-
-    def predict(self, X: ArrayLike) -> FloatArray:
-        """Predict a batch: raw features ``(N, d_in)`` -> ``(N, d_out)`` in original units.
-
-        Raises:
-            ShapeError: wrong shape or feature count.
-            NonFiniteError: NaN/Inf in ``X``.
-        """
-        x = as_float_array(X, "X", shape=(None, self._d_in))
-        h = (x - self._x_mean) * self._x_inv
-        for w, b, _ in self._hidden:
-            h = h @ w
-            h += b
-            if self._relu:
-                np.maximum(h, 0.0, out=h)
-            else:
-                np.tanh(h, out=h)
-        y: FloatArray = h @ self._w_out
-        y += self._b_out
-        return y
-
-    def __call__(self, x: ArrayLike) -> FloatArray:
-        """Predict one sample ``(d_in,)`` -> ``(d_out,)``, or a batch ``(N, d_in)``.
-
-        A float64 ``(d_in,)`` ndarray takes the fast path (no conversion, no copy of the input).
-
-        Raises:
-            ShapeError: wrong shape or feature count.
-            NonFiniteError: NaN/Inf in ``x``.
-        """
-        if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == self._xbuf.shape:
-            return self._one(x)
-        arr = as_float_array(x, "x", ndim=(1, 2))
-        if arr.ndim == 2:
-            return self.predict(arr)
-        if arr.shape != (self._d_in,):
-            raise ShapeError(
-                f"x must have shape ({self._d_in},) or (N, {self._d_in}), got {arr.shape}",
-                field="x",
-            )
-        return self._one(arr)
 
 
 def _require(package: str) -> Any:
