@@ -17,12 +17,8 @@ from forcesense.learned.numpy_mlp import ModelFileError, NumpyMLP, save_mlp_npz
 
 torch = pytest.importorskip("torch")
 
-from forcesense.learned.train import (  # noqa: E402
-    TrainConfig,
-    ensemble_predict,
-    train,
-    train_ensemble,
-)
+from forcesense.learned.ensemble import ensemble_predict, train_ensemble  # noqa: E402
+from forcesense.learned.train import TrainConfig, train  # noqa: E402
 
 
 def synthetic(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -56,6 +56,8 @@ MODULES = [
     "forcesense.viz.tactile",
     "forcesense.learned.streaming",
     "forcesense.learned.numpy_mlp",
+    "forcesense.learned.ensemble",
+    "forcesense.learned.train",
     "forcesense.learned.export",
     "forcesense.learned.estimator",
     "forcesense.tactile",

@@ -19,9 +19,9 @@ that learns only what the physics model misses; one class or function per step::
 
 Training needs the ``learn`` extra (torch; ONNX export: onnx, onnxruntime); using a trained
 estimator needs NumPy only. Modules: :mod:`.features`, :mod:`.dataset`, :mod:`.generate`,
-:mod:`.hybrid`, :mod:`.models`, :mod:`.train`, :mod:`.numpy_mlp`, :mod:`.export` (ONNX),
-:mod:`.ood`, :mod:`.estimator`, :mod:`.streaming` (one sample at a time in a control loop:
-``LearnedStream(est).update(t, ...)``).
+:mod:`.hybrid`, :mod:`.models`, :mod:`.train`, :mod:`.ensemble`, :mod:`.numpy_mlp`,
+:mod:`.export` (ONNX), :mod:`.ood`, :mod:`.estimator`, :mod:`.streaming` (one sample at a
+time in a control loop: ``LearnedStream(est).update(t, ...)``).
 """
 
 from forcesense.learned.dataset import (

@@ -4,7 +4,7 @@
 
 * the :class:`~forcesense.learned.features.FeatureSpec` (robot, joint order, signals,
   history), checked against every recording and feature matrix given;
-* an ensemble of MLPs (:func:`~forcesense.learned.train.train_ensemble`), evaluated in pure
+* an ensemble of MLPs (:func:`~forcesense.learned.ensemble.train_ensemble`), evaluated in pure
   NumPy (:class:`~forcesense.learned.numpy_mlp.NumpyMLP`, no torch at run time): the estimate is
   the members' mean, its uncertainty their spread;
 * whether it is **hybrid**: its output is then a correction added to a model-based estimate
@@ -145,8 +145,9 @@ class LearnedEstimator:
             InputError: sets of different specs, targets or hybrid settings; a sequence
                 model (the estimator runs MLPs). MissingDependencyError: no torch.
         """
+        from forcesense.learned.ensemble import train_ensemble
         from forcesense.learned.models import MLPConfig
-        from forcesense.learned.train import TrainConfig, train_ensemble
+        from forcesense.learned.train import TrainConfig
 
         if not isinstance(train, TrainingSet) or not isinstance(validation, TrainingSet):
             raise InputError("train and validation must be TrainingSets", field="train")
