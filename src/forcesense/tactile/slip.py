@@ -22,21 +22,22 @@ threshold:
 
 The motion and pattern thresholds adapt to the sensor's noise: each is at least
 ``noise_factor`` × the RMS of its cue over the stick phase seen so far (an exponential
-average over ``noise_time``), so a noisier array raises them instead of flagging noise.
+average over ``noise_time``, bias-corrected at its start), so a noisier array raises them
+instead of flagging noise.
+
 Slip is declared when the motion or the pattern cue exceeds 1 for ``confirm`` consecutive
-frames. Neither counts during the first ``settle`` seconds of a contact, nor until the
-normal force has been steady for ``settle`` seconds (its relative rate of change over the
-window below ``steady_rate``): an
-imprint that grows or shrinks changes its shape, and on a discrete grid its centre of
-pressure moves by a few hundredths of the pitch whenever a rim taxel enters or leaves, with
-no slip at all (the motion cue restarts its window when the force settles). A grip that
-loosens slowly (below ``steady_rate``) is still watched. Slip is also declared when the
-friction ratio reaches (1 − ``incipient_margin``/3)·μ while the motion or pattern cue is
-above ½; incipient slip (the warning before gross slip) when the
-ratio exceeds (1 − ``incipient_margin``)·μ or the vibration cue exceeds 1 without
-motion. The state holds until the cues have stayed quiet for ``release`` seconds. The
-confidence is s²/(1 + s²) of the largest normalized cue s (½ at the threshold). Without
-contact (total force below ``min_force``) nothing slips.
+frames, or when the friction ratio reaches (1 − ``incipient_margin``/3)·μ while the motion or
+pattern cue is above ½. Neither motion cue counts during the first ``settle`` seconds of a
+contact, nor until the normal force has been steady for ``settle`` seconds (its relative rate
+of change over the window below ``steady_rate``): an imprint that grows or shrinks changes its
+shape, and on a discrete grid its centre of pressure moves by a few hundredths of the pitch
+whenever a rim taxel enters or leaves, with no slip at all (the motion cue restarts its window
+when the force settles). A grip that loosens slowly (below ``steady_rate``) is still watched.
+Incipient slip (the warning before gross slip) is flagged when the ratio exceeds
+(1 − ``incipient_margin``)·μ or the vibration cue exceeds 1 without slip. A slip holds until
+the (valid) cues have stayed quiet for ``release`` seconds. The confidence is s²/(1 + s²) of
+the largest normalized cue s (½ at the threshold). Without contact (total force below
+``min_force``) nothing slips.
 
 Units: SI; time stamps must increase strictly.
 """
