@@ -6,11 +6,11 @@ same in every recording: the robot the estimators are trained for), unmodelled j
 friction (0.5 N·m Coulomb, 0.2 N·m·s/rad viscous),
 sensor noise, random smooth motion (30 % of the speed limits, about a new random centre per
 recording) and random pushes of 3–30 N on the hand (0.5–2 s each, ``--contact-rate`` per
-second, default 1); 4,000 recordings of 2 s (``--recordings``, ``--duration``): many short
+second, default 0.3); 4,000 recordings of 2 s (``--recordings``, ``--duration``): many short
 recordings cover far more of the configuration space than a few long ones (the pure network's
 limit; 120 recordings of 10 s gave it 4.3 N). Split by recording: 60 % train, 20 % validation
 (early stopping), 20 % held-out test; the networks train on every ``--every``-th sample
-(default 4: neighbouring 1 kHz samples are near-copies), the test uses every sample.
+(default 8: neighbouring 1 kHz samples are near-copies), the test uses every sample.
 
 Estimators of the force on the hand (world axes), scored against the true contact force on
 the held-out recordings:
@@ -82,8 +82,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--recordings", type=int, default=4000, help="recordings (full run)")
     p.add_argument("--duration", type=float, default=2.0, help="seconds per recording")
-    p.add_argument("--contact-rate", type=float, default=1.0, help="pushes per second")
-    p.add_argument("--every", type=int, default=4, help="train on every N-th sample")
+    p.add_argument("--contact-rate", type=float, default=0.3, help="pushes per second")
+    p.add_argument("--every", type=int, default=8, help="train on every N-th sample")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     n, duration = (6, 3.0) if args.quick else (args.recordings, args.duration)
