@@ -21,7 +21,10 @@ Scored against the simulation's truth:
   share of frames classified right. Baseline: slip when the CoP has moved more than 0.25
   pitch from where it was when the press settled;
 * friction: μ from the detected onset (:func:`~forcesense.tactile.slip.estimate_friction`)
-  against the scene's.
+  against the scene's;
+* incipient slip, with μ given to the detector: the share of slip trials warned before the
+  true onset and the lead time, the share of stable trials warned at all (their pull stays
+  at 20–80 % of μ·N; the warning fires at 85 %).
 
 Targets (issue 9): CoP within a tenth of the pitch; slip accuracy ≥ 96 %, latency ≤ 20 ms
 (anchors: 95.6 % and 96.8 % for PapillArray, 95.6 % for GelSight Mini; onset detected after
@@ -43,7 +46,7 @@ import numpy as np
 
 from forcesense.tactile.array import ArrayProcessor, TaxelArray
 from forcesense.tactile.sim import SlipScenario, simulate_slip
-from forcesense.tactile.slip import SlipDetector, estimate_friction
+from forcesense.tactile.slip import SlipConfig, SlipDetector, estimate_friction
 
 PITCH = 0.002
 SETTLED = 0.08  # [s] after the 50 ms press ramp
@@ -109,6 +112,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     latency: dict[str, list[float]] = {"detector": [], "baseline": []}
     frame_right: dict[str, list[float]] = {"detector": [], "baseline": []}
     mu_err = []
+    lead, warned_stable = [], []
     t_sim = 0.0
     for sc in scenarios(n, args.seed, args.noise):
         ts = time.perf_counter()
@@ -131,6 +135,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             if lat is not None:
                 latency[key].append(lat)
             frame_right[key].append(float(np.mean(d == rec.slip)))
+        known = SlipDetector(SlipConfig(friction=sc.friction)).run(results)
+        warn = [s.t for s in known if s.incipient]
+        if rec.slip_onset is None:
+            warned_stable.append(bool(warn))
+        elif warn and warn[0] < rec.slip_onset:
+            lead.append(rec.slip_onset - warn[0])
         if rec.slip_onset is not None and detected["detector"].any():
             onset = float(rec.t[np.argmax(detected["detector"])])
             mu_err.append(abs(estimate_friction(results, onset).mu / sc.friction - 1.0))
@@ -155,6 +165,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                        "stable_trials_right": int(sum(trials[key][1::2])),
                        "frame_accuracy": float(np.mean(frame_right[key])),
                        "latency": stats(latency[key])} for key in trials},
+        "incipient_known_mu": {"slip_trials_warned": len(lead),
+                               "lead_ms_median": float(1e3 * np.median(lead)) if lead else None,
+                               "stable_trials_warned": int(sum(warned_stable))},
         "friction_relative_error": {"median": float(np.median(mu_err)) if mu_err else None,
                                     "max": float(np.max(mu_err)) if mu_err else None},
         "seconds": {"simulation": t_sim, "total": time.perf_counter() - t0},
@@ -194,6 +207,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if f["median"] is not None:
         print(f"\n  μ from the detected onset: relative error median {100 * f['median']:.1f} %, "
               f"max {100 * f['max']:.1f} %")  # fmt: skip
+    inc = out["incipient_known_mu"]
+    lead_txt = (
+        "" if inc["lead_ms_median"] is None else f", median lead {inc['lead_ms_median']:.0f} ms"
+    )
+    print(f"  incipient slip with μ known: warned before the onset in {inc['slip_trials_warned']}"
+          f" of {n // 2 + n % 2} slip trials{lead_txt}; stable trials warned "
+          f"{inc['stable_trials_warned']} of {n // 2}")  # fmt: skip
     s = out["seconds"]
     print(f"\n({s['total']:.1f} s, simulation {s['simulation']:.1f} s)")
     return out
