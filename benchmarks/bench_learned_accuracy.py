@@ -4,13 +4,20 @@ Data (:func:`forcesense.learned.generate.generate`): the MuJoCo twin of the Pand
 link's mass scaled by U(0.9, 1.1) and its centre of mass moved by up to 5 mm (one robot, the
 same in every recording: the robot the estimators are trained for), unmodelled joint
 friction (0.5 N·m Coulomb, 0.2 N·m·s/rad viscous),
-sensor noise, random smooth motion (30 % of the speed limits, about a new random centre per
+sensor noise, random smooth motion (30 % of the speed limits, about a random centre per
 recording) and random pushes of 3–30 N on the hand (0.5–2 s each, ``--contact-rate`` per
-second, default 0.3); 4,000 recordings of 2 s (``--recordings``, ``--duration``): many short
-recordings cover far more of the configuration space than a few long ones (the pure network's
-limit; 120 recordings of 10 s gave it 4.3 N). Split by recording: 60 % train, 20 % validation
-(early stopping), 20 % held-out test; the networks train on every ``--every``-th sample
-(default 8: neighbouring 1 kHz samples are near-copies), the test uses every sample.
+second, default 0.3). Two data sets, chosen by the arguments:
+
+* the default, 120 recordings of 10 s (``--recordings``, ``--duration``), every sample used
+  for training (``--every 1``);
+* ``--recordings 4000 --duration 2 --every 8``: many short recordings, which cover far more of
+  the configuration space (8,000 s of simulated motion against 1,200 s); the networks train
+  on every 8th sample (neighbouring 1 kHz samples are near-copies; 600,000 rows). This is
+  what the pure network needs (4.3 N → 1.3 N); the hybrid does better on the first (its
+  residual is a narrower function there). About 28 minutes.
+
+Split by recording: 60 % train, 20 % validation (early stopping), 20 % held-out test; the test
+uses every sample.
 
 Estimators of the force on the hand (world axes), scored against the true contact force on
 the held-out recordings:
@@ -30,6 +37,7 @@ Targets (issue 8): hybrid force RMSE ≤ ½ of the model-based one; pure ≤ 1.0
 Usage::
 
     python benchmarks/bench_learned_accuracy.py [--quick] [--seed N] [--json]
+        [--recordings N --duration S --every K --contact-rate R --workers W]
 """
 
 from __future__ import annotations
@@ -80,10 +88,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--recordings", type=int, default=4000, help="recordings (full run)")
-    p.add_argument("--duration", type=float, default=2.0, help="seconds per recording")
+    p.add_argument("--recordings", type=int, default=120, help="recordings (full run)")
+    p.add_argument("--duration", type=float, default=10.0, help="seconds per recording")
     p.add_argument("--contact-rate", type=float, default=0.3, help="pushes per second")
-    p.add_argument("--every", type=int, default=8, help="train on every N-th sample")
+    p.add_argument("--every", type=int, default=1, help="train on every N-th sample")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     n, duration = (6, 3.0) if args.quick else (args.recordings, args.duration)
