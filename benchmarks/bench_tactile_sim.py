@@ -186,7 +186,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print(f"\n  centre of pressure vs the point under the sphere ({len(ce)} frames), in pitches:")
     print(f"    CoP            median {c['median']:.4f}  p95 {c['p95']:.4f}  max {c['max']:.4f}"
           f"   target p95 ≤ 0.1: {ok[out['pass']['cop_tenth_pitch']]} "
-          f"({100 * c['within_tenth']:.2f} % of frames within 0.1)")  # fmt: skip
+          f"({100 * c['within_tenth']:.3f} % of frames within 0.1)")  # fmt: skip
     print(f"    peak taxel     median {b['median']:.4f}  p95 {b['p95']:.4f}  max {b['max']:.4f}"
           "   (baseline)")  # fmt: skip
     print(
