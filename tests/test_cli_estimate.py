@@ -162,3 +162,40 @@ def test_bad_inputs(files, tmp_path, capsys):
     assert main(["estimate", str(d / "push.npz"), "-o", str(tmp_path / "x.txt")]) == 2
     assert "ending in .csv" in capsys.readouterr().err
     assert not (tmp_path / "x.txt").exists()
+
+
+def test_cli_runs_a_learned_estimator_beside_the_observer(files, tmp_path, capsys):
+    """--learned: a hybrid τ_ext estimator's columns equal LearnedEstimator.estimate."""
+    pytest.importorskip("torch")
+    from forcesense.learned import LearnedEstimator, make_training_set, model_based_tau_ext
+    from forcesense.learned.features import FeatureSpec
+    from forcesense.learned.models import MLPConfig
+    from forcesense.learned.train import TrainConfig
+
+    robot, rec, free, d = files
+    spec = FeatureSpec.for_recording(free, ("current", "q", "dq"))
+    base_free = model_based_tau_ext(robot, [free])
+    data = make_training_set([free], spec, "tau_ext", base=base_free)
+    half = len(data) // 2
+    rows = np.arange(len(data))
+    est = LearnedEstimator.fit(data.subset(rows < half), data.subset(rows >= half),
+                               model=MLPConfig(hidden=(16,)), config=TrainConfig(epochs=2),
+                               n_members=2)  # fmt: skip
+    model = est.save(tmp_path / "hybrid.npz")
+    out = tmp_path / "est.csv"
+    code = main(["estimate", str(d / "push.npz"), "--learned", str(model), "-o", str(out),
+                 "--json", "--learned-fallback"])  # fmt: skip
+    assert code == 0
+    (summary,) = json.loads(capsys.readouterr().out)["recordings"]
+    le = summary["learned"]
+    assert le["hybrid"] and le["target"] == "tau_ext" and le["rows"] == len(rec)
+    assert len(le["rmse"]) == robot.nv and len(le["model_based_rmse"]) == robot.nv
+    assert 0.0 <= le["ood_share"] <= 1.0 and le["fallback_share"] == pytest.approx(le["ood_share"])
+    want = est.estimate(rec, base=model_based_tau_ext(robot, [rec])[0], on_ood="base")
+    table = read_table(out, allow_nan=True)
+    np.testing.assert_allclose(table["learned_panda_joint2"], want.value[:, 1], atol=1e-6)
+    np.testing.assert_array_equal(table["learned_ood"], want.ood.astype(float))
+    # a model of another robot, or --learned with several recordings, is refused
+    assert main(["estimate", str(d / "push.npz"), "--learned", str(model), "--robot", "ur5"]) == 2
+    assert main(["estimate", str(d / "push.npz"), str(d / "free.npz"), "--learned",
+                 str(model)]) == 2  # fmt: skip

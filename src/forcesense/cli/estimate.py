@@ -86,6 +86,20 @@ def register(sub: Any) -> None:
         help="run the .npz recordings as Ray tasks on this cluster ('auto', "
         "'ray://host:10001', or 'local'); needs forcesense[scale]",
     )
+    p.add_argument(
+        "--learned",
+        type=Path,
+        metavar="EST.npz",
+        help="also run a learned estimator (forcesense train): its estimate, spread and "
+        "out-of-distribution flag per sample go into -o and the summary (a hybrid one corrects "
+        "the observer from currents, as in forcesense train --hybrid)",
+    )
+    p.add_argument(
+        "--learned-fallback",
+        action="store_true",
+        help="with a hybrid --learned: the model-based estimate where the input is out of "
+        "distribution",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_json(p)
     p.set_defaults(handler=run_estimate)
@@ -162,6 +176,9 @@ def run_estimate(args: argparse.Namespace) -> int:
     npz = all(p.suffix == ".npz" for p in args.recordings)
     if args.ray is not None and not npz:
         raise InputError("--ray runs .npz recordings; convert log folders first", field="--ray")
+    if args.learned is not None and (len(args.recordings) > 1 or args.ray is not None):
+        raise InputError("--learned is for one recording; give one RECORDING with it",
+                         field="--learned")  # fmt: skip
     several = len(args.recordings) > 1 and npz
     if (several and args.workers > 1) or args.ray is not None:
         robot_name = args.robot or Recording.load(args.recordings[0]).robot
@@ -203,9 +220,12 @@ def run_estimate(args: argparse.Namespace) -> int:
                 progress=None if quiet else _progress(path.name),
                 name=path.stem,
             )
+            learned = None if args.learned is None else _learned(args, rec, robot_name)
             if args.output is not None:
-                _write(args.output, rec, log)
+                _write(args.output, rec, log, None if learned is None else learned[1])
             out = summary.as_dict()
+            if learned is not None:
+                out["learned"] = learned[0]
             if args.rrd is not None or args.report is not None:
                 out.update(_visuals(args, rec, robot_name, log, summary))
             summaries.append(out)
@@ -254,7 +274,55 @@ def _visuals(args: argparse.Namespace, rec: Recording, robot_name: str, log: Any
     return out
 
 
-def _write(path: Path, rec: Recording, log: Any) -> None:
+def _learned(args: argparse.Namespace, rec: Recording, robot_name: str
+             ) -> tuple[dict[str, Any], dict[str, Any]]:  # fmt: skip
+    """Run the --learned estimator over ``rec``.
+
+    Returns the summary and the output columns (NaN before the feature history is full).
+    """
+    from forcesense.cli.learn import _base
+    from forcesense.learned.estimator import LearnedEstimator
+
+    est = LearnedEstimator.load(args.learned, robot=robot_name)
+    if args.learned_fallback and not est.hybrid:
+        raise InputError("--learned-fallback is for hybrid estimators; this one is pure",
+                         field="--learned-fallback")  # fmt: skip
+    base = _base([rec], est.target)[0] if est.hybrid else None
+    kw: dict[str, Any] = {"base": base}
+    if "tau_model" in est.spec.signals:
+        kw["tau_model"] = base if base is not None else _base([rec], "tau_ext")[0]
+    out = est.estimate(rec, on_ood="base" if args.learned_fallback else "keep", **kw)
+    if out.index is None:  # pragma: no cover - estimate() always sets it
+        raise InputError("the learned estimate has no sample index", field="--learned")
+    n, names = len(rec), list(est.target_names)
+    value, std = np.full((n, len(names)), np.nan), np.full((n, len(names)), np.nan)
+    ood = np.full(n, np.nan)
+    value[out.index], std[out.index], ood[out.index] = out.value, out.std, out.ood
+    cols: dict[str, Any] = {}
+    for j, name in enumerate(names):
+        cols[f"learned_{name}"], cols[f"learned_std_{name}"] = value[:, j], std[:, j]
+    cols["learned_ood"] = ood
+    truth = None
+    if est.target == "tau_ext" and rec.tau_ext is not None:
+        truth = np.asarray(rec.tau_ext)[out.index]
+    elif est.target == "wrench" and rec.wrench is not None and rec.ft_frame == est.frame:
+        truth = np.asarray(rec.wrench)[out.index]
+    summary: dict[str, Any] = {
+        "file": str(args.learned), "target": est.target, "hybrid": est.hybrid,
+        "outputs": names, "rows": len(out.index),
+        "rms": np.sqrt(np.mean(out.value**2, axis=0)).tolist(),
+        "rmse": None if truth is None else np.sqrt(np.mean((out.value - truth) ** 2,
+                                                           axis=0)).tolist(),
+        "ood_share": float(np.mean(out.ood)),
+        "fallback_share": float(np.mean(out.fallback)) if out.fallback is not None else 0.0,
+    }  # fmt: skip
+    if base is not None and truth is not None:
+        summary["model_based_rmse"] = np.sqrt(np.mean((base[out.index] - truth) ** 2,
+                                                      axis=0)).tolist()  # fmt: skip
+    return summary, cols
+
+
+def _write(path: Path, rec: Recording, log: Any, extra: dict[str, Any] | None = None) -> None:
     from forcesense._atomic import atomic_write_bytes
     from forcesense.io.table import write_table
 
@@ -267,7 +335,11 @@ def _write(path: Path, rec: Recording, log: Any) -> None:
             cols[f"wrench_{axis}"] = log.wrench[:, i]
     if log.detected is not None:
         cols["collision"] = log.detected.astype(float)
+    cols.update(extra or {})
     if path.suffix in (".bag", ".mcap", ".db3"):
+        if extra:
+            raise InputError(f"-o {path}: learned estimates go into a .csv or .npz, not a bag",
+                             field="--output")  # fmt: skip
         from forcesense.io.bag_write import time_origin_ns, write_estimates
 
         frame = "world"  # the monitor's wrench: world axes at its point
@@ -320,5 +392,14 @@ def _text(s: dict[str, Any]) -> str:
         )
     for e in s["events"]:
         lines.append(f"  collision at {e['detected_at']:.3f} s on {e['link']}")
+    if "learned" in s:
+        le = s["learned"]
+        kind = ("hybrid " if le["hybrid"] else "pure ") + le["target"]
+        unit = "N·m" if le["target"] == "tau_ext" else "SI"
+        lines.append(f"  learned ({kind}, {le['file']}): {le['rows']} samples, out of "
+                     f"distribution {100 * le['ood_share']:.1f} %")  # fmt: skip
+        if le["rmse"] is not None:
+            lines.append("  " + "".join(f"{v:>{w}.3f}" for v in le["rmse"])
+                         + f"  learned RMSE vs truth [{unit}]")  # fmt: skip
     lines.extend(f"  note: {n}" for n in s["notes"])
     return "\n".join(lines)
