@@ -32,6 +32,11 @@ the held-out recordings:
   mapped to the hand like the baseline. (Trained on the force residual instead, it reaches
   3.29 N against 1.81 N with 40 recordings: the joint-space residual is the easier function.)
 
+Near a singularity of the hand's Jacobian the force is not observable from joint torques, and
+the least-squares map τ → W of the model-based and hybrid estimates blows up (one held-out
+recording of the 4000 × 2 s set passes σ_min(J) = 0.0007 and gives the hybrid 82 N RMSE there);
+the RMSE over the samples with σ_min(J_hand) > 0.02 is printed beside the one over all.
+
 Targets (issue 8): hybrid force RMSE ≤ ½ of the model-based one; pure ≤ 1.0 N.
 
 Usage::
@@ -59,6 +64,7 @@ from forcesense.learned.train import TrainConfig
 from forcesense.robot import load_robot
 
 SIGNALS = ("current", "q", "dq", "ddq")
+OBSERVABLE = 0.02  # σ_min(J_hand) above which the hand force is observable from τ
 HAND = "panda_hand"
 
 
@@ -68,6 +74,16 @@ def hand_forces(robot: Any, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
     A = np.einsum("nij,nkj->nik", J, J)  # J·Jᵀ
     W = np.linalg.solve(A, np.einsum("nij,nj->ni", J, tau)[:, :, None])[:, :, 0]
     return W[:, :3]
+
+
+def smallest_singular_value(robot: Any, q: np.ndarray) -> np.ndarray:
+    """(N,) σ_min of the hand's 6 × nv Jacobian per sample.
+
+    Near 0 at a singularity, where the force is not observable from joint torques (the
+    τ = Jᵀ·W least squares blows up).
+    """
+    J = np.stack([robot.point_jacobian(qk, HAND, np.zeros(3)) for qk in q])
+    return np.linalg.svd(J, compute_uv=False)[:, -1]
 
 
 def true_forces(rec: Any) -> np.ndarray:
@@ -125,6 +141,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     base = {i: hand_forces(robot, np.asarray(recs[i].q), tau_model[i]) for i in test_ids}
     errs: dict[str, list[np.ndarray]] = {"model_based": [], "pure": [], "hybrid": []}
     contact: list[np.ndarray] = []
+    sigma: list[np.ndarray] = []
     ood = []
     for i in test_ids:
         rec = recs[i]
@@ -138,7 +155,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                        ("hybrid", f_h)):  # fmt: skip
             errs[key].append(f - f_true)
         contact.append(np.linalg.norm(f_true, axis=1) > 0)
+        sigma.append(smallest_singular_value(robot, np.asarray(rec.q)[k]))
     res = {k: rmse(np.vstack(v)) for k, v in errs.items()}
+    seen = np.concatenate(sigma) > OBSERVABLE
+    res_seen = {k: rmse(np.vstack(v)[seen]) for k, v in errs.items()}
     on = np.concatenate(contact)
     res_contact = {k: rmse(np.vstack(v)[on]) if on.any() else None for k, v in errs.items()}
     out: dict[str, Any] = {
@@ -148,6 +168,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "test_recordings": test_ids, "members": members, "hidden": list(model.hidden),
         "force_rmse_N": res, "force_rmse_in_contact_N": res_contact,
         "contact_share": float(on.mean()),
+        "force_rmse_observable_N": res_seen, "observable_share": float(seen.mean()),
+        "observable_sigma_min": OBSERVABLE,
+        "hybrid_over_model_based_observable": res_seen["hybrid"] / res_seen["model_based"],
         "hybrid_over_model_based": res["hybrid"] / res["model_based"],
         "ood_rate_test": float(np.mean(np.concatenate(ood))),
         "seconds": {"generate": t_gen, "fit": t_fit, "total": time.perf_counter() - t0},
@@ -169,6 +192,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         c = res_contact[key]
         print(f"  {label:<34}{res[key]:>15.3f}" + (f"{c:>12.3f}" if c is not None else
                                                      f"{'n/a':>12}"))  # fmt: skip
+    print(f"\n  where the force is observable from τ (σ_min(J_hand) > {OBSERVABLE:g}, "
+          f"{100 * seen.mean():.3f} % of the samples): model-based {res_seen['model_based']:.3f}"
+          f", pure {res_seen['pure']:.3f}, hybrid {res_seen['hybrid']:.3f} N (hybrid / "
+          f"model-based {out['hybrid_over_model_based_observable']:.3f})")  # fmt: skip
     print(f"\n  hybrid / model-based = {out['hybrid_over_model_based']:.3f}   target ≤ 0.5: "
           f"{ok[out['pass']['hybrid_half']]}")  # fmt: skip
     print(f"  pure network {res['pure']:.3f} N   target ≤ 1.0 N: {ok[out['pass']['pure_1N']]}")

@@ -14,6 +14,10 @@ def test_bench_learned_accuracy_quick():
     assert set(r) == {"model_based", "pure", "hybrid"} and all(v > 0 for v in r.values())
     assert r["model_based"] < 20.0  # N: the observer works on the twin at all
     assert set(out["pass"]) == {"hybrid_half", "pure_1N"}
+    seen = out["force_rmse_observable_N"]
+    assert set(seen) == set(r) and 0.0 < out["observable_share"] <= 1.0
+    if out["observable_share"] == 1.0:  # no sample excluded: the same figures
+        assert seen == pytest.approx(r)
 
 
 def test_bench_learned_ood_quick():
