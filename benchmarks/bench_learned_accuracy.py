@@ -13,8 +13,7 @@ second, default 0.3). Two data sets, chosen by the arguments:
 * ``--recordings 4000 --duration 2 --every 8``: many short recordings, which cover far more of
   the configuration space (8,000 s of simulated motion against 1,200 s); the networks train
   on every 8th sample (neighbouring 1 kHz samples are near-copies; 600,000 rows). This is
-  what the pure network needs (4.3 N → 1.3 N); the hybrid does better on the first (its
-  residual is a narrower function there). About 28 minutes.
+  what the pure network needs (4.3 N → 1.3 N). About 28 minutes.
 
 Split by recording: 60 % train, 20 % validation (early stopping), 20 % held-out test; the test
 uses every sample.
