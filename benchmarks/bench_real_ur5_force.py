@@ -350,6 +350,45 @@ def rmse(est: np.ndarray, truth: np.ndarray) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------ benchmark
+def align_ft(streams: dict[str, Any], rec: Recording, robot: RobotModel,
+             ident: DriveIdentification) -> dict[str, Any]:  # fmt: skip
+    """The F/T sensor on the controller's clock, with its bias and the model-based TCP force.
+
+    The no-contact interval before the first push (``t0``, ``t1``, threshold ``thr``), the
+    sensor's bias over it, forcesense's TCP force ``est`` (``valid``) and its tare over the
+    same interval (``quiet``), the clock offset of the F/T start files refined by
+    cross-correlation against ``est`` (``clock``, trusted within the files' resolution plus
+    half a controller sample: beyond it the estimator's own dynamics, not the clocks, would
+    be what it found; ``use_xcorr``, ``ft_offset``), and the ``ft`` and ``tcp_wrench`` streams
+    resampled at the recording's time stamps (``on_robot``).
+    """
+    ft = streams["ft"]
+    t0, t1, thr = quiet_interval(ft.t, ft.values[:, :3])
+    quiet_ft = (ft.t >= t0) & (ft.t <= t1)
+    bias = ft.values[quiet_ft].mean(axis=0)
+    est, valid = tcp_force(rec, robot, ident)
+    quiet = valid & (rec.t >= t0) & (rec.t <= t1)
+    tare = est[quiet].mean(axis=0)
+    clock = estimate_clock_offset(
+        rec.t[valid],
+        np.linalg.norm(est[valid] - tare, axis=1),
+        ft.t_file,
+        np.linalg.norm(ft.values[:, :3] - bias[:3], axis=1),
+        initial=ft.offset,
+        max_lag=0.25,
+    )
+    files_resolution = float(ft.report.get("start_time_resolution", np.nan))
+    tolerance = files_resolution + 0.5 * float(np.median(np.diff(rec.t)))
+    use_xcorr = not np.isfinite(files_resolution) or abs(clock.refinement) <= tolerance
+    ft_offset = clock.offset if use_xcorr else ft.offset
+    on_robot = align_streams(
+        streams, reference=rec.t, names=["ft", "tcp_wrench"], offsets={"ft": ft_offset}
+    )
+    return {"t0": t0, "t1": t1, "thr": thr, "bias": bias, "est": est, "valid": valid,
+            "quiet": quiet, "tare": tare, "clock": clock, "files_resolution": files_resolution,
+            "use_xcorr": use_xcorr, "ft_offset": ft_offset, "on_robot": on_robot}  # fmt: skip
+
+
 def run(data: Path, quick: bool) -> dict[str, Any]:
     mapping = bundled_mapping("ur5_kkufieta")
     robot = load_robot(mapping.robot, load_meshes=False)
@@ -377,29 +416,10 @@ def run(data: Path, quick: bool) -> dict[str, Any]:
 
     # -- the F/T sensor: no-contact interval, bias, clock
     ft = streams["ft"]
-    t0, t1, thr = quiet_interval(ft.t, ft.values[:, :3])
-    quiet_ft = (ft.t >= t0) & (ft.t <= t1)
-    bias = ft.values[quiet_ft].mean(axis=0)
-    est, valid = tcp_force(rec, robot, ident)
-    quiet = valid & (rec.t >= t0) & (rec.t <= t1)
-    tare = est[quiet].mean(axis=0)
-    clock = estimate_clock_offset(
-        rec.t[valid],
-        np.linalg.norm(est[valid] - tare, axis=1),
-        ft.t_file,
-        np.linalg.norm(ft.values[:, :3] - bias[:3], axis=1),
-        initial=ft.offset,
-        max_lag=0.25,
-    )
-    # The refinement is trusted within the start files' resolution (plus half a controller
-    # sample); beyond it the estimator's own dynamics, not the clocks, would be what it found.
-    files_resolution = float(ft.report.get("start_time_resolution", np.nan))
-    tolerance = files_resolution + 0.5 * float(np.median(np.diff(rec.t)))
-    use_xcorr = not np.isfinite(files_resolution) or abs(clock.refinement) <= tolerance
-    ft_offset = clock.offset if use_xcorr else ft.offset
-    on_robot = align_streams(
-        streams, reference=rec.t, names=["ft", "tcp_wrench"], offsets={"ft": ft_offset}
-    )
+    a = align_ft(streams, rec, robot, ident)
+    t0, t1, thr, bias, est, valid = a["t0"], a["t1"], a["thr"], a["bias"], a["est"], a["valid"]
+    quiet, tare, clock, on_robot = a["quiet"], a["tare"], a["clock"], a["on_robot"]
+    files_resolution, use_xcorr, ft_offset = a["files_resolution"], a["use_xcorr"], a["ft_offset"]
     on_robot_files = align_streams(streams, reference=rec.t, names=["ft"])
     ok = valid & on_robot.all_valid()
     ft_s = on_robot.values["ft"][:, :3] - bias[:3]

@@ -65,7 +65,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 import bench_real_ur5_force as U
-from forcesense.io.logs import align_streams, bundled_mapping, estimate_clock_offset
+from forcesense.io.logs import bundled_mapping
 from forcesense.learned import (
     FeatureSpec,
     LearnedEstimator,
@@ -221,28 +221,9 @@ def run(data: Path, quick: bool, seed: int) -> dict[str, Any]:
     }
 
     # -- ground truth on the test movement, as bench_real_ur5_force.run does
-    ft = streams["ft"]
-    t0, t1, thr = U.quiet_interval(ft.t, ft.values[:, :3])
-    quiet_ft = (ft.t >= t0) & (ft.t <= t1)
-    bias = ft.values[quiet_ft].mean(axis=0)
-    est, valid = U.tcp_force(rec, robot, ident)
-    quiet = valid & (rec.t >= t0) & (rec.t <= t1)
-    tare = est[quiet].mean(axis=0)
-    clock = estimate_clock_offset(
-        rec.t[valid],
-        np.linalg.norm(est[valid] - tare, axis=1),
-        ft.t_file,
-        np.linalg.norm(ft.values[:, :3] - bias[:3], axis=1),
-        initial=ft.offset,
-        max_lag=0.25,
-    )
-    files_resolution = float(ft.report.get("start_time_resolution", np.nan))
-    tolerance = files_resolution + 0.5 * float(np.median(np.diff(rec.t)))
-    use_xcorr = not np.isfinite(files_resolution) or abs(clock.refinement) <= tolerance
-    ft_offset = clock.offset if use_xcorr else ft.offset
-    on_robot = align_streams(
-        streams, reference=rec.t, names=["ft", "tcp_wrench"], offsets={"ft": ft_offset}
-    )
+    a = U.align_ft(streams, rec, robot, ident)
+    t0, t1, thr, bias, est, valid = a["t0"], a["t1"], a["thr"], a["bias"], a["est"], a["valid"]
+    quiet, tare, on_robot = a["quiet"], a["tare"], a["on_robot"]
     ok = valid & on_robot.all_valid()
     ft_s = on_robot.values["ft"][:, :3] - bias[:3]
     R_wb = robot.frame_pose(rec.q[0], mapping.stream("tcp_wrench").frame or "base")[:3, :3]

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forcesense.errors import GeometryError, NonFiniteError, ShapeError
+from forcesense.errors import GeometryError, InputError, NonFiniteError, ShapeError
 
 FloatArray = NDArray[np.float64]
 
@@ -100,3 +100,18 @@ def same_length(a: FloatArray, a_name: str, b: FloatArray, b_name: str) -> None:
             "give one row per sample in both",
             field=b_name,
         )
+
+
+def gaussian_noise(
+    rng: np.random.Generator | None, rms: float, shape: tuple[int, ...], what: str
+) -> FloatArray | float:
+    """Return zero-mean normal noise of ``rms``, or 0.0 when ``rms`` is 0."""
+    if rms == 0.0:
+        return 0.0
+    if not isinstance(rng, np.random.Generator):
+        raise InputError(
+            f"rng must be a numpy.random.Generator because {what} is {rms:g}; "
+            "pass rng=np.random.default_rng(seed)",
+            field="rng",
+        )
+    return rms * rng.standard_normal(shape)

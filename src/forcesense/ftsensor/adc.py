@@ -19,26 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forcesense._validate import FloatArray, as_float_array, positive
+from forcesense._validate import FloatArray, as_float_array, gaussian_noise, positive
 from forcesense.errors import GeometryError, InputError
 from forcesense.ftsensor.bridge import StrainGauge, WheatstoneBridge, _finite, _with_temperature
 
 __all__ = ["Adc", "Amplifier", "ChainReading", "SignalChain"]
-
-
-def _gaussian(
-    rng: np.random.Generator | None, rms: float, shape: tuple[int, ...], what: str
-) -> FloatArray | float:
-    """Return zero-mean normal noise of ``rms``, or 0.0 when ``rms`` is 0."""
-    if rms == 0.0:
-        return 0.0
-    if not isinstance(rng, np.random.Generator):
-        raise InputError(
-            f"rng must be a numpy.random.Generator because {what} is {rms:g}; "
-            "pass rng=np.random.default_rng(seed)",
-            field="rng",
-        )
-    return rms * rng.standard_normal(shape)
 
 
 @dataclass(frozen=True)
@@ -69,7 +54,8 @@ class Amplifier:
             rng: random generator; required when ``noise_rms`` is nonzero.
         """
         v = as_float_array(volts, "volts")
-        return self.gain * v + self.offset + _gaussian(rng, self.noise_rms, v.shape, "noise_rms")
+        noise = gaussian_noise(rng, self.noise_rms, v.shape, "noise_rms")
+        return self.gain * v + self.offset + noise
 
     def input_from_output(self, volts: ArrayLike) -> FloatArray:
         """Return (volts − offset)/gain [V], the noise-free inverse of :meth:`amplify`.
@@ -267,7 +253,7 @@ class SignalChain:
             InputError: noise is configured but ``rng`` is not a numpy Generator.
         """
         eps, dt = _with_temperature(strain, "strain", delta_temperature)
-        eps = eps + _gaussian(rng, self.strain_noise_rms, eps.shape, "strain_noise_rms")
+        eps = eps + gaussian_noise(rng, self.strain_noise_rms, eps.shape, "strain_noise_rms")
         volts = self.amplifier.amplify(self.bridge.output(eps, dt), rng)
         return ChainReading(*self.adc.to_counts(volts))
 

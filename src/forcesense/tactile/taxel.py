@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forcesense._validate import FloatArray, as_float_array, positive
+from forcesense._validate import FloatArray, as_float_array, gaussian_noise, positive
 from forcesense.errors import GeometryError, InputError
 
 __all__ = [
@@ -81,21 +81,6 @@ def _non_negative(value: ArrayLike, name: str, unit: str) -> FloatArray:
             f"{name} [{unit}] must be non-negative, got minimum {np.min(arr):.6g}", field=name
         )
     return arr
-
-
-def _gaussian(
-    rng: np.random.Generator | None, rms: float, shape: tuple[int, ...], what: str
-) -> FloatArray | float:
-    """Return zero-mean normal noise of ``rms``, or 0.0 when ``rms`` is 0."""
-    if rms == 0.0:
-        return 0.0
-    if not isinstance(rng, np.random.Generator):
-        raise InputError(
-            f"rng must be a numpy.random.Generator because {what} is {rms:g}; "
-            "pass rng=np.random.default_rng(seed)",
-            field="rng",
-        )
-    return rms * rng.standard_normal(shape)
 
 
 def _check_bits(bits: int, name: str, lo: int, hi: int) -> int:
@@ -370,7 +355,7 @@ class RcTimer:
             InputError: jitter is configured but ``rng`` is not a numpy Generator.
         """
         ticks = self.charge_time(capacitance) * self.clock_hz
-        ticks = ticks + _gaussian(rng, self.count_noise_rms, ticks.shape, "jitter_rms")
+        ticks = ticks + gaussian_noise(rng, self.count_noise_rms, ticks.shape, "jitter_rms")
         raw = np.floor(ticks)
         saturated = (raw < 0) | (raw > self.max_count)
         return TaxelReading(np.clip(raw, 0, self.max_count).astype(np.int64), saturated)
@@ -639,7 +624,7 @@ class PiezoresistiveChain:
             time: sample times [s], shape (N,); needed for creep.
         """
         v = self.voltage(force, time)
-        v = v + _gaussian(rng, self.noise_rms, v.shape, "noise_rms")
+        v = v + gaussian_noise(rng, self.noise_rms, v.shape, "noise_rms")
         raw = np.floor(v / self.lsb + 0.5)
         top = (1 << self.bits) - 1
         return TaxelReading(np.clip(raw, 0, top).astype(np.int64), (raw < 0) | (raw > top))
