@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 
 from forcesense.robot import load_robot
-from forcesense.sensorless.contact import ContactWrenchEstimator
-from forcesense.sensorless.inputs import JointTorqueInput
-from forcesense.sensorless.observer import MomentumObserver
+from forcesense.sensorless.contact.wrench import ContactWrenchEstimator
+from forcesense.sensorless.estimation.inputs import JointTorqueInput
+from forcesense.sensorless.estimation.observer import MomentumObserver
 from forcesense.sim import JointReference, ModelMismatch, SensorSuite, simulate
 from forcesense.sim.contacts import Push, ScriptedForce
 from forcesense.sim.scenarios import home, into_surface, surface_point

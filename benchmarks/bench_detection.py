@@ -3,7 +3,7 @@
 One simulated Panda whose true inertials differ from the model (every link's mass ±5 %, its
 centre of mass ±5 mm, uniform), 0.05 N·m joint-torque noise, 2¹⁸-count encoders, tracking
 smooth random motion of up to ~1 rad/s (inverse-dynamics controller on the nominal model).
-External torques come from the momentum observer (``forcesense.sensorless.observer``, K = 100
+External torques come from the momentum observer (``MomentumObserver``, K = 100
 /s, ``--gain``) when it is installed, else from an emulation (first-order low-pass of
 RNEA_nominal − τ_measured at the same K, plus 0.05 N·m white noise); the output says which.
 The gain trades latency for noise: a half-sine impact of peak A through the observer crosses a
@@ -53,10 +53,10 @@ import numpy as np
 from scipy.signal import lfilter
 
 from forcesense.robot import load_robot
-from forcesense.sensorless.collision import FEATURES, CollisionDetector, calibrate_thresholds
-from forcesense.sensorless.intent import ContactClassifier
-from forcesense.sensorless.localization import ContactLocalizer, SurfaceSampling
-from forcesense.sensorless.samples import ExternalTorqueEstimate, samples_of
+from forcesense.sensorless.contact.localization import ContactLocalizer, SurfaceSampling
+from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, samples_of
+from forcesense.sensorless.events.collision import FEATURES, CollisionDetector, calibrate_thresholds
+from forcesense.sensorless.events.intent import ContactClassifier
 from forcesense.sim import JointController, JointReference, ModelMismatch, SensorSuite, simulate
 from forcesense.sim.contacts import Push, ScriptedForce, Tap
 from forcesense.sim.scenarios import home, into_surface, surface_point
@@ -92,8 +92,8 @@ def make_estimator(
     """Return (description, recording -> (estimates, samples))."""
     if which == "auto":
         try:
-            from forcesense.sensorless.inputs import JointTorqueInput
-            from forcesense.sensorless.observer import MomentumObserver
+            from forcesense.sensorless.estimation.inputs import JointTorqueInput
+            from forcesense.sensorless.estimation.observer import MomentumObserver
 
             obs = MomentumObserver(robot, JointTorqueInput(robot, torque_noise=0.05), gain=gain)
 
@@ -104,7 +104,7 @@ def make_estimator(
                        for t, x, g, v in rows]  # fmt: skip
                 return est, list(samples_of(rec))
 
-            return f"momentum observer (forcesense.sensorless.observer), K = {gain:g} /s", real
+            return f"momentum observer (forcesense.sensorless), K = {gain:g} /s", real
         except (ImportError, TypeError):
             pass
     rng = np.random.default_rng(12345)

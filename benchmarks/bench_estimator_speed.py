@@ -52,13 +52,13 @@ import numpy as np
 import pinocchio as pin
 
 from forcesense.robot import load_robot
-from forcesense.sensorless.collision import CollisionDetector, calibrate_thresholds
-from forcesense.sensorless.contact import ContactWrenchEstimator
-from forcesense.sensorless.inputs import JointTorqueInput
-from forcesense.sensorless.monitor import ContactMonitor
-from forcesense.sensorless.observer import MomentumObserver
-from forcesense.sensorless.residual import InverseDynamicsResidual
-from forcesense.sensorless.samples import ExternalTorqueEstimate, samples_of
+from forcesense.sensorless.contact.wrench import ContactWrenchEstimator
+from forcesense.sensorless.estimation.inputs import JointTorqueInput
+from forcesense.sensorless.estimation.observer import MomentumObserver
+from forcesense.sensorless.estimation.residual import InverseDynamicsResidual
+from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, samples_of
+from forcesense.sensorless.events.collision import CollisionDetector, calibrate_thresholds
+from forcesense.sensorless.events.monitor import ContactMonitor
 from forcesense.sim import JointReference, SensorSuite, simulate
 
 TARGET_UPDATE_US = 15.0

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from forcesense.robot import load_robot
-from forcesense.sensorless.localization import ContactLocalizer, SurfaceSampling
+from forcesense.sensorless.contact.localization import ContactLocalizer, SurfaceSampling
 from forcesense.sim.scenarios import into_surface, surface_point
 
 FORCE = 10.0  # [N]

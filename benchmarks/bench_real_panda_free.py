@@ -93,10 +93,10 @@ from forcesense.robot.filtering import filter_recording
 from forcesense.robot.identified_model import identified_model, inertial_consistency
 from forcesense.robot.identify import DriveIdentification, identify_drive
 from forcesense.robot.model import RobotModel, load_robot
-from forcesense.sensorless.estimator import ExternalTorqueEstimator
-from forcesense.sensorless.inputs import JointTorqueInput
-from forcesense.sensorless.observer import MomentumObserver
-from forcesense.sensorless.residual import InverseDynamicsResidual
+from forcesense.sensorless.estimation.estimator import ExternalTorqueEstimator
+from forcesense.sensorless.estimation.inputs import JointTorqueInput
+from forcesense.sensorless.estimation.observer import MomentumObserver
+from forcesense.sensorless.estimation.residual import InverseDynamicsResidual
 
 ROOT = Path(__file__).resolve().parents[1]
 FOLDER = "panda_freespace_cognetti"

@@ -1,7 +1,7 @@
 """Benchmark: the UR5's TCP force from its motor currents against an external F/T sensor.
 
 Data: the UR5 (CB2, 2013) logs of K. Kufieta (``../shared/data/ur5_kkufieta``), read with
-:mod:`forcesense.io.logs` and the bundled ``ur5_kkufieta`` mapping. The drive model (current
+:mod:`forcesense.io.logs.load` and the bundled ``ur5_kkufieta`` mapping. The drive model (current
 to joint torque, friction) is identified on the free-space movements No1 and No4; the test is
 ``Movement_No10_Standstill_ForceSensor_Fx``: the arm stands still while a hand pushes on the
 tool, and a 6-axis F/T sensor at the tool logs on its own clock (about 208 Hz).
@@ -96,7 +96,7 @@ from scipy.spatial.transform import Rotation
 
 from forcesense.errors import ObservabilityError
 from forcesense.ftsensor.alignment import check_axis_signs, estimate_alignment
-from forcesense.io.logs import (
+from forcesense.io.logs.load import (
     AlignedLog,
     LogMapping,
     LogStream,

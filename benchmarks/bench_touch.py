@@ -43,7 +43,9 @@ from typing import Any
 import numpy as np
 
 from forcesense.robot import load_robot
-from forcesense.sensorless.gestures import (
+from forcesense.sensorless.contact.localization import ContactLocalizer, SurfaceSampling
+from forcesense.sensorless.contact.tracking import ContactTracker
+from forcesense.sensorless.touch import (
     BUILTIN_TEMPLATES,
     ButtonPanel,
     Stroke,
@@ -52,8 +54,6 @@ from forcesense.sensorless.gestures import (
     VirtualButton,
     closest_points_on_mesh,
 )
-from forcesense.sensorless.localization import ContactLocalizer, SurfaceSampling
-from forcesense.sensorless.tracking import ContactTracker
 
 LINK = "panda_link5"
 LINKS = ("panda_link5", "panda_link6", "panda_link7")

@@ -1,4 +1,4 @@
-"""ROS bags in and out (forcesense.io.bags, forcesense.io.bag_write) and the bag benchmark.
+"""ROS bags in and out (forcesense.io.bags.read, forcesense.io.bags.write) and the bag benchmark.
 
 Real data: the unmodified UR3 messages in tests/data/ur3_bags_aspectum (see its README),
 checked against rosbags' own per-message deserialization. Other bags are written by the
@@ -26,17 +26,9 @@ from rosbags.rosbag2 import Writer as Writer2
 
 from benchutil import check_finite, run_quick
 from forcesense.errors import InputError, MissingDependencyError, UnitError
-from forcesense.io import bag_write, bags
-from forcesense.io.bag_write import (
-    JointStateTopic,
-    WrenchTopic,
-    encode_messages,
-    time_origin_ns,
-    write_bag,
-    write_estimates,
-    write_recording_bag,
-)
-from forcesense.io.bags import (
+from forcesense.io.bags import read as bags
+from forcesense.io.bags import write as bag_write
+from forcesense.io.bags.read import (
     BagCorruptError,
     BagDamageWarning,
     BagError,
@@ -52,6 +44,15 @@ from forcesense.io.bags import (
     read_bag,
     read_bag_mapping_toml,
     typestore,
+)
+from forcesense.io.bags.write import (
+    JointStateTopic,
+    WrenchTopic,
+    encode_messages,
+    time_origin_ns,
+    write_bag,
+    write_estimates,
+    write_recording_bag,
 )
 from forcesense.recording import Recording, RecordingError
 

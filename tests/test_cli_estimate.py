@@ -1,4 +1,4 @@
-"""``forcesense estimate`` and forcesense.replay over twin recordings with ground truth."""
+"""``forcesense estimate`` and sensorless.replay over twin recordings with ground truth."""
 
 import json
 
@@ -8,8 +8,8 @@ import pytest
 from forcesense.cli.main import main
 from forcesense.io.table import read_table
 from forcesense.recording import Recording
-from forcesense.replay import ReplayOptions, replay, thresholds_from
 from forcesense.robot import load_robot
+from forcesense.sensorless.replay import ReplayOptions, replay, thresholds_from
 from forcesense.sim import JointReference, SensorSuite, simulate
 from forcesense.sim.contacts import Push, ScriptedForce
 from forcesense.sim.scenarios import home
@@ -91,7 +91,7 @@ def test_several_recordings_in_parallel(files, capsys):
 
 def test_on_a_local_ray_instance(files):
     pytest.importorskip("ray")
-    from forcesense.replay import replay_many
+    from forcesense.sensorless.replay import replay_many
 
     _, _, _, d = files
     local = replay_many([d / "push.npz"], "panda", workers=1)

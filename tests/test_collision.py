@@ -14,14 +14,14 @@ from scipy.signal import lfilter
 
 from forcesense.errors import InputError, NonFiniteError, ObservabilityError, ShapeError
 from forcesense.robot import load_robot
-from forcesense.sensorless.collision import (
+from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, JointSample, samples_of
+from forcesense.sensorless.events.collision import (
     CollisionDetector,
     CollisionThresholds,
     calibrate_thresholds,
     step_detection_latency,
 )
-from forcesense.sensorless.intent import ContactClassifier
-from forcesense.sensorless.samples import ExternalTorqueEstimate, JointSample, samples_of
+from forcesense.sensorless.events.intent import ContactClassifier
 from forcesense.sim import JointController, JointReference, ModelMismatch, SensorSuite, simulate
 from forcesense.sim.contacts import Push, ScriptedForce, Tap
 from forcesense.sim.scenarios import home, into_surface, surface_point
@@ -145,8 +145,8 @@ def test_impacts_detected_within_10ms_and_isolated(panda, nominal_thresholds, im
 
 
 def test_impacts_with_the_real_observer(panda, controller, impacts):
-    observer = pytest.importorskip("forcesense.sensorless.observer")
-    from forcesense.sensorless.inputs import JointTorqueInput
+    observer = pytest.importorskip("forcesense.sensorless.estimation.observer")
+    from forcesense.sensorless.estimation.inputs import JointTorqueInput
 
     obs = observer.MomentumObserver(panda, JointTorqueInput(panda, torque_noise=0.05), gain=K_O)
 
@@ -172,7 +172,7 @@ def test_impacts_with_the_real_observer(panda, controller, impacts):
 
 
 def localizer(robot, thresholds):
-    from forcesense.sensorless.localization import ContactLocalizer, SurfaceSampling
+    from forcesense.sensorless.contact.localization import ContactLocalizer, SurfaceSampling
 
     return ContactLocalizer(robot, SurfaceSampling.from_robot(robot),
                             torque_noise=thresholds.smooth_noise)  # fmt: skip

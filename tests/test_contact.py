@@ -10,7 +10,13 @@ from forcesense.errors import (
     ShapeError,
 )
 from forcesense.robot import load_robot
-from forcesense.sensorless.contact import (
+from forcesense.sensorless.contact.observability import (
+    DEFAULT_DAMPING,
+    damping_value,
+    describe_direction,
+    point_mesh_distance,
+)
+from forcesense.sensorless.contact.wrench import (
     ContactWrenchEstimator,
     build_contact_problem,
     check_contact_point,
@@ -20,13 +26,7 @@ from forcesense.sensorless.contact import (
     estimate_contact_wrench,
     solve_contact_problem,
 )
-from forcesense.sensorless.observability import (
-    DEFAULT_DAMPING,
-    damping_value,
-    describe_direction,
-    point_mesh_distance,
-)
-from forcesense.sensorless.samples import ExternalTorqueEstimate
+from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate
 from forcesense.sim import JointReference, SensorSuite, simulate
 from forcesense.sim.contacts import Push, ScriptedForce
 from forcesense.sim.scenarios import home

@@ -23,12 +23,12 @@ from benchutil import run_quick
 from forcesense.errors import InputError, NonFiniteError, ShapeError
 from forcesense.recording import Recording
 from forcesense.robot import load_robot
-from forcesense.sensorless.estimator import TimeStampError
-from forcesense.sensorless.filters import FilteredDerivative, LowPass, noise_gain
-from forcesense.sensorless.inputs import JointTorqueInput, KnownPayload, TorqueRangeError
-from forcesense.sensorless.observer import MomentumObserver, momentum_noise_factors
-from forcesense.sensorless.residual import InverseDynamicsResidual
-from forcesense.sensorless.samples import JointSample, samples_of
+from forcesense.sensorless.estimation.estimator import TimeStampError
+from forcesense.sensorless.estimation.filters import FilteredDerivative, LowPass, noise_gain
+from forcesense.sensorless.estimation.inputs import JointTorqueInput, KnownPayload, TorqueRangeError
+from forcesense.sensorless.estimation.observer import MomentumObserver, momentum_noise_factors
+from forcesense.sensorless.estimation.residual import InverseDynamicsResidual
+from forcesense.sensorless.estimation.samples import JointSample, samples_of
 
 pytest.importorskip("mujoco")
 from forcesense.sim import (

@@ -5,7 +5,8 @@ import pytest
 
 from forcesense.errors import InputError, NonFiniteError, ShapeError
 from forcesense.robot import load_robot
-from forcesense.sensorless.gestures import (
+from forcesense.sensorless.contact.observability import point_mesh_distance
+from forcesense.sensorless.touch import (
     BUILTIN_TEMPLATES,
     ButtonPanel,
     Stroke,
@@ -16,7 +17,6 @@ from forcesense.sensorless.gestures import (
     outward_normal,
     sample_from_localization,
 )
-from forcesense.sensorless.observability import point_mesh_distance
 
 LINK = "panda_link5"
 NOISE = 0.0025  # point noise per axis [m]: 4.3 mm RMS per point in 3-D

@@ -24,8 +24,8 @@ from forcesense.robot.excitation import inverse_dynamics_series
 from forcesense.robot.filtering import filter_recording
 from forcesense.robot.fit_stats import BaseParameters
 from forcesense.robot.model import RobotModel
-from forcesense.sensorless.inputs import JointTorqueInput
-from forcesense.sensorless.observer import MomentumObserver
+from forcesense.sensorless.estimation.inputs import JointTorqueInput
+from forcesense.sensorless.estimation.observer import MomentumObserver
 from forcesense.sim import JointReference, SensorSuite, simulate
 from forcesense.sim.sensors import ModelMismatch
 

@@ -17,7 +17,7 @@ from forcesense.robot.drive import DriveModel
 from forcesense.robot.excitation import fourier_trajectory, simulate_drive_recording
 from forcesense.robot.identify import REFUSAL_MODES, DriveIdentification, identify_drive
 from forcesense.robot.model import load_robot
-from forcesense.sensorless.inputs import JointTorqueInput
+from forcesense.sensorless.estimation.inputs import JointTorqueInput
 
 GAINS = np.array([13.5, 13.5, 11.0, 9.5, 9.5, 9.5])
 COULOMB = np.array([8.0, 9.0, 5.0, 1.5, 1.4, 1.2])

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from forcesense.sensorless.collision import CollisionState
-from forcesense.sensorless.intent import ContactClassifier
-from forcesense.sensorless.samples import ExternalTorqueEstimate
+from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate
+from forcesense.sensorless.events.collision import CollisionState
+from forcesense.sensorless.events.intent import ContactClassifier
 
 DT, THETA = 1e-3, np.full(7, 1.0)
 

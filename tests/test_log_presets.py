@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from forcesense.errors import ForcesenseError, InputError
-from forcesense.io.logs import (
+from forcesense.io.logs.load import (
     LogMapping,
     StreamSpec,
     align_streams,

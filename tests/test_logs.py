@@ -1,4 +1,4 @@
-"""The per-signal CSV log loader (forcesense.io.logs) and the real UR5 force benchmark.
+"""The per-signal CSV log loader (forcesense.io.logs.load) and the real UR5 force benchmark.
 
 Real data: the unmodified Movement_No10 excerpt in tests/data/ur5_kkufieta (see its README);
 defects the excerpt does not have (cut-off lines, NaN, backwards stamps) are made in tmp_path.
@@ -13,7 +13,7 @@ import pytest
 
 from benchutil import check_finite, run_quick
 from forcesense.errors import InputError, UnitError
-from forcesense.io.logs import (
+from forcesense.io.logs.load import (
     LogMapping,
     StreamSpec,
     align_streams,

@@ -8,12 +8,12 @@ import pytest
 
 from forcesense.errors import InputError, NonFiniteError, ShapeError
 from forcesense.robot import load_robot
-from forcesense.sensorless.collision import CollisionDetector, CollisionThresholds
-from forcesense.sensorless.contact import ContactWrenchEstimator
-from forcesense.sensorless.inputs import JointTorqueInput
-from forcesense.sensorless.monitor import ContactMonitor
-from forcesense.sensorless.observer import MomentumObserver
-from forcesense.sensorless.samples import samples_of
+from forcesense.sensorless.contact.wrench import ContactWrenchEstimator
+from forcesense.sensorless.estimation.inputs import JointTorqueInput
+from forcesense.sensorless.estimation.observer import MomentumObserver
+from forcesense.sensorless.estimation.samples import samples_of
+from forcesense.sensorless.events.collision import CollisionDetector, CollisionThresholds
+from forcesense.sensorless.events.monitor import ContactMonitor
 from forcesense.sim import JointReference, SensorSuite, simulate
 from forcesense.sim.contacts import Push, ScriptedForce
 from forcesense.sim.scenarios import home

@@ -5,12 +5,12 @@ import pytest
 
 from forcesense.errors import InputError, NonFiniteError, ShapeError
 from forcesense.robot import load_robot
-from forcesense.sensorless.localization import ContactLocalizer, SurfaceSampling
-from forcesense.sensorless.multicontact import (
+from forcesense.sensorless.contact.localization import ContactLocalizer, SurfaceSampling
+from forcesense.sensorless.contact.multicontact import (
     TwoContactLocalization,
     localize_two_contacts,
 )
-from forcesense.sensorless.samples import ExternalTorqueEstimate
+from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate
 from forcesense.sim.scenarios import into_surface, surface_point
 
 LINKS = ["panda_link3", "panda_link4", "panda_link6", "panda_link7"]

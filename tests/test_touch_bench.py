@@ -8,7 +8,7 @@ import pytest
 from benchutil import check_finite, run_quick
 from forcesense.errors import InputError, NonFiniteError, ShapeError
 from forcesense.robot import load_robot
-from forcesense.sensorless.gestures import Stroke
+from forcesense.sensorless.touch import Stroke
 
 LINK = "panda_link5"
 

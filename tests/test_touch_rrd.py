@@ -12,8 +12,8 @@ import pytest
 
 from forcesense.errors import InputError, MissingDependencyError, NonFiniteError, ShapeError
 from forcesense.robot import load_robot
-from forcesense.sensorless.buttons import VirtualButton
-from forcesense.sensorless.strokes import Stroke
+from forcesense.sensorless.touch.buttons import VirtualButton
+from forcesense.sensorless.touch.strokes import Stroke
 from forcesense.viz import TOUCH_ENTITY_PATHS, write_touch_rrd
 
 rr = pytest.importorskip("rerun")

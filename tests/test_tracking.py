@@ -7,9 +7,9 @@ import pytest
 
 from forcesense.errors import InputError, NonFiniteError, ShapeError
 from forcesense.robot import load_robot
-from forcesense.sensorless.localization import SurfaceSampling
-from forcesense.sensorless.samples import ExternalTorqueEstimate
-from forcesense.sensorless.tracking import ContactTracker, TrackState
+from forcesense.sensorless.contact.localization import SurfaceSampling
+from forcesense.sensorless.contact.tracking import ContactTracker, TrackState
+from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate
 
 LINKS = ["panda_link5", "panda_link6", "panda_link7"]
 SIGMA = 0.02  # torque noise [N·m]
@@ -250,8 +250,8 @@ def test_bad_inputs_raise_clear_errors(panda, sampling):
 
 def test_settle_factor_relocalizes_once_when_the_force_has_grown(panda):
     """With settle_factor, one more cold start once |L·τ|² has grown that much since onset."""
-    from forcesense.sensorless.localization import SurfaceSampling
-    from forcesense.sensorless.tracking import ContactTracker
+    from forcesense.sensorless.contact.localization import SurfaceSampling
+    from forcesense.sensorless.contact.tracking import ContactTracker
     from forcesense.sim.scenarios import home, into_surface, surface_point
 
     rng = np.random.default_rng(3)
@@ -297,7 +297,7 @@ def test_window_relocalization_pins_a_static_press(panda, sampling):
     off (or on another link): the mean τ of a window has 1/√32 of the noise, and
     relocalizing from it pins a third of them or more and loses none (bench_touch.py:
     presses 78 → 93 %)."""
-    from forcesense.sensorless.gestures import closest_points_on_mesh
+    from forcesense.sensorless.touch import closest_points_on_mesh
 
     rng = np.random.default_rng(21)
     mesh = panda.link_meshes["panda_link5"]

@@ -18,12 +18,12 @@ from forcesense.errors import (
     ShapeError,
 )
 from forcesense.robot import load_robot
-from forcesense.sensorless.collision import CollisionDetector, CollisionThresholds
-from forcesense.sensorless.contact import ContactWrenchEstimator
-from forcesense.sensorless.inputs import JointTorqueInput
-from forcesense.sensorless.localization import ContactLocalizer, SurfaceSampling
-from forcesense.sensorless.monitor import ContactMonitor
-from forcesense.sensorless.observer import MomentumObserver
+from forcesense.sensorless.contact.localization import ContactLocalizer, SurfaceSampling
+from forcesense.sensorless.contact.wrench import ContactWrenchEstimator
+from forcesense.sensorless.estimation.inputs import JointTorqueInput
+from forcesense.sensorless.estimation.observer import MomentumObserver
+from forcesense.sensorless.events.collision import CollisionDetector, CollisionThresholds
+from forcesense.sensorless.events.monitor import ContactMonitor
 from forcesense.sim import JointReference, SensorSuite, simulate
 from forcesense.sim.contacts import Push, ScriptedForce
 from forcesense.sim.scenarios import home

@@ -4,9 +4,12 @@ The public API is small: the wrench algebra every level shares, the errors, and 
 per level (the F/T sensor level for now: :mod:`forcesense.ftsensor`).
 """
 
+from forcesense import _moved
 from forcesense.errors import ForcesenseError
 from forcesense.spatial import Wrench, transform_wrench, wrench_adjoint
 
-__version__ = "0.1.0"
+_moved.install()
+
+__version__ = "0.2.0"
 
 __all__ = ["ForcesenseError", "Wrench", "__version__", "transform_wrench", "wrench_adjoint"]

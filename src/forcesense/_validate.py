@@ -74,6 +74,17 @@ def as_float_array(
     return arr
 
 
+def readonly(value: ArrayLike, *, copy: bool = False) -> np.ndarray:
+    """``value`` as an array that cannot be written (copied first with ``copy``).
+
+    Derived state handed to users is read-only (GUIDE habit 3); ``copy=True`` also detaches
+    it from the caller's array.
+    """
+    arr = np.array(value, copy=True) if copy else np.asarray(value)
+    arr.setflags(write=False)
+    return arr
+
+
 def positive(value: float, name: str, *, allow_zero: bool = False, unit: str = "") -> float:
     """Return ``value`` as float after checking it is finite and positive.
 

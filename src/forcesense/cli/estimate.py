@@ -113,13 +113,13 @@ def _load(path: Path, mapping: str | None, robot_name: str | None) -> Recording:
         rec: Recording = getattr(realdata, DATASETS[mapping])(path)
         return rec
     if _is_bag(path):
-        from forcesense.io.bags import read_bag
+        from forcesense.io.bags.read import read_bag
         from forcesense.robot.model import load_robot
 
         robot = None if robot_name is None else load_robot(robot_name, load_meshes=False)
         return read_bag(path, mapping, robot=robot)
     if mapping is not None:
-        from forcesense.io.logs import load_recording
+        from forcesense.io.logs.load import load_recording
 
         return load_recording(path, mapping, robot=robot_name, metadata={"name": path.stem})
     if path.is_dir() or path.suffix != ".npz":
@@ -153,9 +153,9 @@ def _progress(name: str) -> Any:
 
 def run_estimate(args: argparse.Namespace) -> int:
     """``forcesense estimate``."""
-    from forcesense.replay import ReplayOptions, replay, replay_many, thresholds_from
     from forcesense.robot.drive import DriveModel
     from forcesense.robot.model import load_robot
+    from forcesense.sensorless.replay import ReplayOptions, replay, replay_many, thresholds_from
 
     opts = ReplayOptions(gain=args.gain, frame=args.frame)
     if args.workers < 1:
@@ -244,8 +244,8 @@ def run_estimate(args: argparse.Namespace) -> int:
 def _visuals(args: argparse.Namespace, rec: Recording, robot_name: str, log: Any,
              summary: Any) -> dict[str, Any]:  # fmt: skip
     """Write the --rrd and --report files; return what to add to the summary."""
-    from forcesense.replay import force_reference_in_world
     from forcesense.robot.model import load_robot
+    from forcesense.sensorless.replay import force_reference_in_world
     from forcesense.viz import write_report, write_rrd
 
     out: dict[str, Any] = {}
@@ -340,7 +340,7 @@ def _write(path: Path, rec: Recording, log: Any, extra: dict[str, Any] | None = 
         if extra:
             raise InputError(f"-o {path}: learned estimates go into a .csv or .npz, not a bag",
                              field="--output")  # fmt: skip
-        from forcesense.io.bag_write import time_origin_ns, write_estimates
+        from forcesense.io.bags.write import time_origin_ns, write_estimates
 
         frame = "world"  # the monitor's wrench: world axes at its point
         write_estimates(

@@ -24,19 +24,19 @@ import numpy as np
 from forcesense.recording import Recording
 from forcesense.robot import identify_drive, load_robot
 from forcesense.robot.model import RobotModel
-from forcesense.sensorless.collision import (
+from forcesense.sensorless.contact.localization import ContactLocalizer, SurfaceSampling
+from forcesense.sensorless.contact.wrench import ContactWrenchEstimator
+from forcesense.sensorless.estimation.estimator import ExternalTorqueSeries
+from forcesense.sensorless.estimation.filters import LowPass
+from forcesense.sensorless.estimation.inputs import JointTorqueInput, KnownPayload
+from forcesense.sensorless.estimation.observer import MomentumObserver
+from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, samples_of
+from forcesense.sensorless.events.collision import (
     CollisionDetector,
     CollisionEvent,
     calibrate_thresholds,
 )
-from forcesense.sensorless.contact import ContactWrenchEstimator
-from forcesense.sensorless.estimator import ExternalTorqueSeries
-from forcesense.sensorless.filters import LowPass
-from forcesense.sensorless.inputs import JointTorqueInput, KnownPayload
-from forcesense.sensorless.intent import ContactClassifier
-from forcesense.sensorless.localization import ContactLocalizer, SurfaceSampling
-from forcesense.sensorless.observer import MomentumObserver
-from forcesense.sensorless.samples import ExternalTorqueEstimate, samples_of
+from forcesense.sensorless.events.intent import ContactClassifier
 from forcesense.sim import JointReference, ModelMismatch, SensorSuite, simulate
 from forcesense.sim.contacts import Impact, Push, ScriptedForce, tool_load
 from forcesense.sim.scenarios import ee_link, home, into_surface, surface_point

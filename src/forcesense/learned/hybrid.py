@@ -2,7 +2,7 @@
 
 A hybrid learned estimator learns truth − model-based estimate (:mod:`.dataset`); this module
 gives that model-based estimate for whole recordings, with the same observer a user runs
-online (:class:`~forcesense.sensorless.observer.MomentumObserver`), from the measured joint
+online (:class:`~forcesense.sensorless.MomentumObserver`), from the measured joint
 torques or from the motor currents through a drive model (then friction, which the drive's
 current includes and the rigid-body model lacks, is part of what the network learns).
 Units: τ_ext [N·m].
@@ -42,8 +42,8 @@ def model_based_tau_ext(
     Raises:
         InputError: another signal; a recording without it.
     """
-    from forcesense.sensorless.inputs import JointTorqueInput
-    from forcesense.sensorless.observer import MomentumObserver
+    from forcesense.sensorless.estimation.inputs import JointTorqueInput
+    from forcesense.sensorless.estimation.observer import MomentumObserver
 
     if signal not in ("current", "tau"):
         raise InputError(f"signal must be 'current' or 'tau', got {signal!r}", field="signal")

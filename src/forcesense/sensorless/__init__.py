@@ -1,6 +1,16 @@
 """Sensorless, model-based force estimation: external torques, contact wrenches, collisions.
 
-One class per step (the modules hold the details and the lower-level functions)::
+Four concerns, one sub-package each, every import pointing down the list:
+
+* :mod:`.estimation`: samples, torque inputs (joint torques or motor currents), the momentum
+  observer and the inverse-dynamics residual (τ_ext);
+* :mod:`.contact`: the contact wrench from τ_ext = J_cᵀ·W and its observability, contact
+  localization on the link meshes, two contacts, tracking;
+* :mod:`.events`: collision detection and isolation, intentional/accidental, the per-sample
+  :class:`ContactMonitor`;
+* :mod:`.touch`: strokes, virtual buttons and stroke recognition on a link;
+
+and :mod:`.replay` on top, which runs the chain over recordings::
 
     from forcesense.robot import load_robot
     from forcesense.sensorless import (CollisionDetector, ContactMonitor, ContactWrenchEstimator,
@@ -13,38 +23,47 @@ One class per step (the modules hold the details and the lower-level functions):
     state = monitor.update(sample)        # τ_ext, the flange force, collisions (with a detector)
 """
 
-from forcesense.sensorless.collision import (
-    CollisionDetector,
-    CollisionEvent,
-    CollisionThresholds,
-    calibrate_thresholds,
-)
 from forcesense.sensorless.contact import (
+    ContactLocalization,
+    ContactLocalizer,
+    ContactTracker,
     ContactWrenchEstimate,
     ContactWrenchEstimator,
+    SurfaceSampling,
+    TrackState,
     contact_jacobian,
     end_effector_wrench,
     estimate_contact_wrench,
+    localize_contact,
 )
-from forcesense.sensorless.gestures import (
+from forcesense.sensorless.estimation import (
+    ExternalTorqueEstimate,
+    ExternalTorqueEstimator,
+    ExternalTorqueSeries,
+    InverseDynamicsResidual,
+    JointSample,
+    JointTorqueInput,
+    KnownPayload,
+    MomentumObserver,
+    samples_of,
+)
+from forcesense.sensorless.events import (
+    CollisionDetector,
+    CollisionEvent,
+    CollisionThresholds,
+    ContactClassifier,
+    ContactMonitor,
+    MonitorLog,
+    MonitorState,
+    calibrate_thresholds,
+)
+from forcesense.sensorless.replay import ReplayOptions, ReplaySummary, replay, replay_many
+from forcesense.sensorless.touch import (
     ButtonPanel,
     StrokeClassifier,
     StrokeRecorder,
     VirtualButton,
 )
-from forcesense.sensorless.inputs import JointTorqueInput, KnownPayload
-from forcesense.sensorless.intent import ContactClassifier
-from forcesense.sensorless.localization import (
-    ContactLocalization,
-    ContactLocalizer,
-    SurfaceSampling,
-    localize_contact,
-)
-from forcesense.sensorless.monitor import ContactMonitor, MonitorLog, MonitorState
-from forcesense.sensorless.observer import MomentumObserver
-from forcesense.sensorless.residual import InverseDynamicsResidual
-from forcesense.sensorless.samples import ExternalTorqueEstimate, JointSample, samples_of
-from forcesense.sensorless.tracking import ContactTracker, TrackState
 
 __all__ = [
     "ButtonPanel",
@@ -59,6 +78,8 @@ __all__ = [
     "ContactWrenchEstimate",
     "ContactWrenchEstimator",
     "ExternalTorqueEstimate",
+    "ExternalTorqueEstimator",
+    "ExternalTorqueSeries",
     "InverseDynamicsResidual",
     "JointSample",
     "JointTorqueInput",
@@ -66,6 +87,8 @@ __all__ = [
     "MomentumObserver",
     "MonitorLog",
     "MonitorState",
+    "ReplayOptions",
+    "ReplaySummary",
     "StrokeClassifier",
     "StrokeRecorder",
     "SurfaceSampling",
@@ -76,5 +99,7 @@ __all__ = [
     "end_effector_wrench",
     "estimate_contact_wrench",
     "localize_contact",
+    "replay",
+    "replay_many",
     "samples_of",
 ]

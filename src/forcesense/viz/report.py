@@ -1,8 +1,8 @@
 """A PNG report of a monitored recording: estimates against references, errors, events, summary.
 
 :func:`write_report` draws, from a :class:`~forcesense.recording.Recording` and the
-:class:`~forcesense.sensorless.monitor.MonitorLog` of a
-:class:`~forcesense.sensorless.monitor.ContactMonitor` run over it:
+:class:`~forcesense.sensorless.events.monitor.MonitorLog` of a
+:class:`~forcesense.sensorless.events.monitor.ContactMonitor` run over it:
 
 1. τ_ext per joint, estimated (dashed) against the reference (solid): ``tau_reference`` when
    given, else the recording's true ``tau_ext`` (simulation), else the estimate alone;
@@ -41,8 +41,8 @@ from forcesense._atomic import atomic_write_bytes
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError, MissingDependencyError, NonFiniteError, ShapeError
 from forcesense.recording import Recording
-from forcesense.sensorless.collision import CollisionEvent
-from forcesense.sensorless.monitor import MonitorLog
+from forcesense.sensorless.events.collision import CollisionEvent
+from forcesense.sensorless.events.monitor import MonitorLog
 
 __all__ = ["WRENCH_AXES", "check_log", "report_summary", "write_report"]
 

@@ -13,7 +13,7 @@ coordinates, z up, metres):
   at its point (``wrench_point``) while a collision is detected (without a detector: while the
   estimate is valid);
 * ``world/contacts/localized/event<i>``: each detected event's localized contact (the
-  detector's :class:`~forcesense.sensorless.localization.ContactLocalization`): the point
+  detector's :class:`~forcesense.sensorless.contact.localization.ContactLocalization`): the point
   (``Points3D``, moving with its link) and the force (``Arrows3D``) from onset to release;
 * ``timeseries/...``: every signal as ``Scalars``, one entity per signal with one scalar per
   joint or axis and row, named by ``SeriesLines``: joint positions, measured torques, τ_ext
@@ -48,7 +48,7 @@ from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import ForcesenseError, InputError, MissingDependencyError
 from forcesense.recording import Recording
 from forcesense.robot.model import RobotModel
-from forcesense.sensorless.monitor import MonitorLog
+from forcesense.sensorless.events.monitor import MonitorLog
 from forcesense.viz.report import WRENCH_AXES, _series, check_log
 
 __all__ = ["ENTITY_PATHS", "TIMELINE", "write_rrd"]

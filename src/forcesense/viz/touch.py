@@ -2,7 +2,7 @@
 
 :func:`write_touch_png` draws, in the link's frame, the link's collision mesh (light grey
 triangles, matplotlib 3-D), the true contact points (green), the estimated ones (red dots) and
-a reconstructed :class:`~forcesense.sensorless.gestures.Stroke` as a line (blue): the visual
+a reconstructed :class:`~forcesense.sensorless.touch.Stroke` as a line (blue): the visual
 check of issue 7's touch trajectories. The view is centred on the points drawn (on the whole
 mesh when there are none), axes at equal scale, in cm.
 
@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 from forcesense._atomic import atomic_write_bytes
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError, MissingDependencyError, ShapeError
-from forcesense.sensorless.gestures import Stroke, outward_normal
+from forcesense.sensorless.touch import Stroke, outward_normal
 
 __all__ = ["write_touch_png"]
 

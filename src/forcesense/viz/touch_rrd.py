@@ -9,10 +9,10 @@ paths of :data:`TOUCH_ENTITY_PATHS`:
 * ``link/contacts/estimated``: the estimated contact points (``Points3D``, red). With ``t``
   (N,) [s] both are time series on the ``time`` timeline (one point per row, row i at t[i],
   as a duration); without it, one static row holding every point;
-* ``link/stroke``: the reconstructed stroke (a :class:`~forcesense.sensorless.strokes.Stroke`'s
-  :attr:`~forcesense.sensorless.strokes.Stroke.path`, or (M, 3) points) as one static
+* ``link/stroke``: the reconstructed stroke (a :class:`~forcesense.sensorless.touch.Stroke`'s
+  :attr:`~forcesense.sensorless.touch.strokes.Stroke.path`, or (M, 3) points) as one static
   ``LineStrips3D`` (blue);
-* ``link/buttons/<name>``: each :class:`~forcesense.sensorless.buttons.VirtualButton` (static):
+* ``link/buttons/<name>``: each :class:`~forcesense.sensorless.touch.VirtualButton` (static):
   its centre (``Points3D``) and the outline of its press region, the circle of its
   ``radius`` about the centre in the plane tangent to the mesh there (``LineStrips3D``, closed,
   64 segments), both labelled with its name (the name escaped as one entity-path part).
@@ -37,8 +37,8 @@ from forcesense._validate import FloatArray, as_float_array, same_length
 from forcesense.errors import InputError, ShapeError
 from forcesense.robot.meshes import LinkMesh
 from forcesense.robot.model import RobotModel
-from forcesense.sensorless.buttons import VirtualButton
-from forcesense.sensorless.strokes import Stroke, outward_normal
+from forcesense.sensorless.touch.buttons import VirtualButton
+from forcesense.sensorless.touch.strokes import Stroke, outward_normal
 from forcesense.viz.rrd import _rerun, _rrd_stream, _vertex_normals, _Writer
 from forcesense.viz.touch import _points
 
@@ -144,9 +144,9 @@ def write_touch_rrd(
             on the ``time`` timeline; None: the points are static.
         true_points: (N, 3) or (3,) true contact points [m], link frame.
         estimated_points: (N, 3) or (3,) estimated contact points [m], link frame.
-        stroke: a :class:`~forcesense.sensorless.strokes.Stroke` on ``link`` (its ``path`` is
+        stroke: a :class:`~forcesense.sensorless.touch.Stroke` on ``link`` (its ``path`` is
             drawn) or (M, 3) path points [m], link frame.
-        buttons: a :class:`~forcesense.sensorless.buttons.VirtualButton` or several, on
+        buttons: a :class:`~forcesense.sensorless.touch.VirtualButton` or several, on
             ``link``, with distinct names.
         title: the recording's name shown in the viewer (default: ``"touch on <link>"``).
 

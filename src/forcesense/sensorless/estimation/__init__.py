@@ -1,0 +1,56 @@
+"""External joint torques from joint torques or motor currents: samples, inputs, observers.
+
+One per-sample estimator interface (:class:`ExternalTorqueEstimator`) served by the momentum
+observer and the inverse-dynamics residual; inputs turn measured torques or motor currents into
+the joint torque the model compares with (units SI, conventions in ``docs/conventions.md``).
+"""
+
+from __future__ import annotations
+
+from forcesense.sensorless.estimation.estimator import (
+    ExternalTorqueEstimator,
+    ExternalTorqueSeries,
+    TimeStampError,
+)
+from forcesense.sensorless.estimation.filters import (
+    FilteredDerivative,
+    LowPass,
+    noise_gain,
+)
+from forcesense.sensorless.estimation.inputs import (
+    OUT_OF_RANGE_POLICIES,
+    JointTorqueInput,
+    KnownPayload,
+    TorqueRangeError,
+)
+from forcesense.sensorless.estimation.observer import (
+    MomentumObserver,
+    momentum_noise_factors,
+)
+from forcesense.sensorless.estimation.residual import (
+    InverseDynamicsResidual,
+)
+from forcesense.sensorless.estimation.samples import (
+    ExternalTorqueEstimate,
+    JointSample,
+    samples_of,
+)
+
+__all__ = [
+    "ExternalTorqueEstimate",
+    "ExternalTorqueEstimator",
+    "ExternalTorqueSeries",
+    "FilteredDerivative",
+    "InverseDynamicsResidual",
+    "JointSample",
+    "JointTorqueInput",
+    "KnownPayload",
+    "LowPass",
+    "MomentumObserver",
+    "OUT_OF_RANGE_POLICIES",
+    "TimeStampError",
+    "TorqueRangeError",
+    "momentum_noise_factors",
+    "noise_gain",
+    "samples_of",
+]

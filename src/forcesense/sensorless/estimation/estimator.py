@@ -1,0 +1,347 @@
+"""The streaming interface every external joint torque estimator shares.
+
+An estimator is fed one :class:`~forcesense.sensorless.estimation.samples.JointSample` at a time
+(:meth:`ExternalTorqueEstimator.update` returns an
+:class:`~forcesense.sensorless.estimation.samples.ExternalTorqueEstimate`);
+:meth:`~ExternalTorqueEstimator.step` is the same without the per-sample objects (for tight
+loops), and :meth:`~ExternalTorqueEstimator.run` replays a whole
+:class:`~forcesense.recording.Recording` through that same per-sample step, so batch and
+streaming results are the same numbers, bit for bit (one implementation of the maths).
+
+**Time.** Each step uses the TRUE interval h = t_k − t_{k−1} of the time stamps [s]. A time stamp
+that does not increase (equal, earlier, NaN) is refused with :class:`TimeStampError` and the
+state is kept. The nominal period is ``period`` when given, else the median of the first five
+intervals; an interval longer than ``gap_factor`` (1.5) × the nominal period is a **gap**: the
+estimate after it has ``gap=True`` (samples were lost; the estimator still integrates over the
+true h). Give ``period`` when the first intervals may already contain a gap.
+
+**Validity.** ``valid`` is False while the estimator converges after its first sample
+(``settle_time`` [s], set by each estimator) and for samples whose torque is out of range
+(:class:`~forcesense.sensorless.estimation.inputs.JointTorqueInput`).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from forcesense._validate import FloatArray, as_float_array, positive
+from forcesense.errors import InputError
+from forcesense.recording import Recording
+from forcesense.robot.model import RobotModel
+from forcesense.sensorless.estimation.inputs import JointTorqueInput
+from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, JointSample
+
+__all__ = ["ExternalTorqueEstimator", "ExternalTorqueSeries", "TimeStampError"]
+
+N_PERIOD = 5  # intervals whose median is the nominal period when none is given
+STD_REFRESH = 32  # samples between updates of an M(q)-dependent std
+
+
+class TimeStampError(InputError):
+    """A sample's time stamp is not finite or does not increase."""
+
+
+@dataclass(frozen=True)
+class ExternalTorqueSeries:
+    """The estimates of a whole recording (arrays are read-only).
+
+    Attributes:
+        t: (N,) time stamps [s].
+        tau_ext: (N, nv) estimated external joint torques [N·m].
+        std: (N, nv) standard uncertainty [N·m], or None when no noise level was given.
+        gap: (N,) True where the sample followed a gap.
+        valid: (N,) False while converging or for out-of-range samples.
+        out_of_range: (N,) True where a joint torque was beyond the limit × margin.
+        joint_names: the nv joints, in column order.
+    """
+
+    t: FloatArray
+    tau_ext: FloatArray
+    std: FloatArray | None
+    gap: np.ndarray
+    valid: np.ndarray
+    out_of_range: np.ndarray
+    joint_names: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        for name in ("t", "tau_ext", "std", "gap", "valid", "out_of_range"):
+            arr = getattr(self, name)
+            if arr is not None:
+                arr.setflags(write=False)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+class ExternalTorqueEstimator(ABC):
+    """Base class: time keeping, gap detection, validity and the batch replay.
+
+    Subclasses implement :meth:`_reset_state`, :meth:`_advance` (the maths of one sample) and
+    :meth:`_noise_factors` (their noise gains, for :meth:`predicted_std` and ``std``).
+
+    Args:
+        robot: the nominal robot model.
+        inputs: how samples become joint torques (default measured torques, no noise level).
+        period: the nominal sample period [s], or None to take it from the first intervals.
+        gap_factor: an interval longer than this × the period is a gap (> 1).
+
+    Raises:
+        InputError: ``inputs`` built for other joints, a gap factor ≤ 1.
+    """
+
+    settle_time: float = 0.0
+    velocity_noise: FloatArray | None = None
+    _t_prev: float
+    _t_valid: float
+    _gap_limit: float
+    _learning: bool
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        inputs: JointTorqueInput | None = None,
+        *,
+        period: float | None = None,
+        gap_factor: float = 1.5,
+    ) -> None:
+        self.robot = robot
+        self.inputs = inputs if inputs is not None else JointTorqueInput(robot)
+        if self.inputs.joint_names != robot.joint_names:
+            raise InputError(
+                f"inputs were built for joints {self.inputs.joint_names}, the robot has "
+                f"{robot.joint_names}; build JointTorqueInput with the same robot",
+                field="inputs",
+            )
+        self.nv = robot.nv
+        self.joint_names = robot.joint_names
+        self.period = None if period is None else positive(period, "period", unit="s")
+        if not gap_factor > 1.0:
+            raise InputError(f"gap_factor must be > 1, got {gap_factor!r}", field="gap_factor")
+        self.gap_factor = float(gap_factor)
+        self.last_out_of_range = False
+        self._std_data = robot.model.createData()
+        self._factors: tuple[FloatArray | float, FloatArray | float] = (0.0, 0.0)
+        self._factors_h = -1.0
+        self._reset_clock()
+        self._reset_std()
+
+    # ----------------------------------------------------------------------------- hooks
+    @abstractmethod
+    def _reset_state(self) -> None:
+        """Forget the estimator's state (filters, integrals)."""
+
+    @abstractmethod
+    def _advance(
+        self, h: float, q: FloatArray, dq: FloatArray, raw: FloatArray
+    ) -> tuple[FloatArray, FloatArray | None]:
+        """Advance by one sample; return (τ_ext, std), arrays the estimator will not modify.
+
+        ``h`` is the interval since the previous sample [s], 0.0 for the first sample. Calls
+        :meth:`_torque` to turn ``raw`` into τ (which records the range check).
+        """
+
+    @abstractmethod
+    def _noise_factors(self, h: float) -> tuple[FloatArray | float, FloatArray | float]:
+        """(a_tau, a_vel) at period h: std = √((a_tau·σ_τ)² + a_vel²·(M∘M)·σ_v²)."""
+
+    def predicted_std(self, q: ArrayLike, period: float | None = None) -> FloatArray:
+        """Std of τ_ext from white torque (current) and velocity noise at ``q`` (nv,) [N·m].
+
+        std_i = √((a_tau,i·σ_τ,i)² + a_vel,i²·Σ_j M_ij(q)²·σ_v,j²), with the estimator's noise
+        gains at the period (see its module docstring); zeros where no noise level was given.
+
+        Args:
+            q: configuration [rad] (M(q) weighs the velocity noise).
+            period: sample period [s] (default the nominal one).
+
+        Raises:
+            InputError: no period known yet and none given. ShapeError: q of the wrong size.
+        """
+        h = period if period is not None else self.nominal_period
+        if h is None:
+            raise InputError("give period: none was set and no samples were seen", field="period")
+        qq = as_float_array(q, "q", shape=(self.nv,))
+        return self._predicted_std(qq, positive(h, "period", unit="s"))
+
+    def _predicted_std(self, q: FloatArray, h: float) -> FloatArray:
+        if h != self._factors_h:
+            self._factors, self._factors_h = self._noise_factors(h), h
+        a_tau, a_vel = self._factors
+        var = np.zeros(self.nv)
+        if self.inputs.noise_std is not None:
+            var += (a_tau * self.inputs.noise_std) ** 2
+        if self.velocity_noise is not None:
+            M = pin.crba(self.robot.model, self._std_data, q)
+            M = np.triu(M) + np.triu(M, 1).T
+            var += np.square(a_vel) * ((M * M) @ np.square(self.velocity_noise))
+        return np.sqrt(var)
+
+    # ----------------------------------------------------------------------------- interface
+    def reset(self) -> None:
+        """Start afresh: the next sample is treated as the first one."""
+        self._reset_clock()
+        self._reset_state()
+
+    @property
+    def nominal_period(self) -> float | None:
+        """The period [s] gaps are judged against (None before the second sample)."""
+        return self.period if self.period is not None else self._nominal
+
+    def update(self, sample: JointSample) -> ExternalTorqueEstimate:
+        """Take one sample and return the estimate at its time.
+
+        Raises:
+            TimeStampError: t not finite or not after the previous sample's.
+            ShapeError, NonFiniteError, InputError: a malformed sample (state unchanged).
+            TorqueRangeError: a torque beyond the limit with ``out_of_range="raise"``.
+        """
+        t = float(sample.t)
+        q, dq, raw = self.inputs.arrays(sample)
+        tau_ext, std, gap, valid = self._step(t, q, dq, raw)
+        return ExternalTorqueEstimate(t, tau_ext, std, gap, valid)
+
+    def step(
+        self, t: float, q: ArrayLike, dq: ArrayLike, signal: ArrayLike
+    ) -> tuple[FloatArray, FloatArray | None, bool, bool]:
+        """:meth:`update` without the sample and estimate objects, for tight loops.
+
+        Args:
+            t: time stamp [s].
+            q: (nv,) joint positions [rad].
+            dq: (nv,) joint velocities [rad/s].
+            signal: (nv,) measured joint torques [N·m], or motor currents [A] when the inputs
+                use a drive model.
+
+        Returns:
+            (tau_ext, std, gap, valid) as in :class:`ExternalTorqueEstimate`; the arrays are
+            not modified later by the estimator.
+
+        Raises:
+            What :meth:`update` raises.
+        """
+        t = float(t)
+        return self._step(t, *self.inputs.checked(t, q, dq, signal))
+
+    def run(self, recording: Recording) -> ExternalTorqueSeries:
+        """Reset, then feed every sample of ``recording`` through the step of :meth:`update`.
+
+        The same per-sample code runs as for :meth:`update` (a recording is already checked
+        for shapes, NaN and time order, so the per-sample objects are not built). Columns are
+        matched to the robot's joints by name.
+
+        Raises:
+            InputError: the recording lacks the signal the inputs use (tau or current), or
+                what :meth:`update` raises.
+        """
+        rec = recording
+        if rec.joint_names != self.joint_names:
+            rec = rec.reordered(self.joint_names)
+        self.reset()
+        n, nv = len(rec), self.nv
+        raw = rec.tau if self.inputs.signal == "tau" else rec.current
+        if raw is None:
+            self.inputs.check(float(rec.t[0]), rec.q[0], rec.dq[0], None)  # the clear message
+        out: list[FloatArray] = []
+        stds: list[FloatArray | None] = []
+        flags: list[tuple[bool, bool, bool]] = []
+        step, ts, Q, DQ, RAW = self._step, rec.t.tolist(), rec.q, rec.dq, raw
+        for tk, qk, dqk, rk in zip(ts, Q, DQ, RAW, strict=True):  # type: ignore[arg-type]
+            tau_k, sk, gap, valid = step(tk, qk, dqk, rk)
+            out.append(tau_k)
+            stds.append(sk)
+            flags.append((gap, valid, self.last_out_of_range))
+        std = None
+        if any(x is not None for x in stds):
+            fill = np.full(nv, np.nan)
+            std = np.array([fill if x is None else x for x in stds])
+        f = np.array(flags, dtype=bool).reshape(n, 3)
+        return ExternalTorqueSeries(rec.t.copy(), np.array(out).reshape(n, nv), std,
+                                    f[:, 0].copy(), f[:, 1].copy(), f[:, 2].copy(),
+                                    self.joint_names)  # fmt: skip
+
+    def _step(
+        self, t: float, q: FloatArray, dq: FloatArray, raw: FloatArray
+    ) -> tuple[FloatArray, FloatArray | None, bool, bool]:
+        """One checked sample → (τ_ext, std, gap, valid); the state changes only on success."""
+        self._t_next = t
+        h = t - self._t_prev
+        if not 0.0 < h < math.inf:  # first sample, NaN/Inf or non-increasing time
+            h = self._first_or_refuse(t, h)
+        gap = h > self._gap_limit
+        tau_ext, std = self._advance(h, q, dq, raw)
+        self._t_prev = t
+        if self._learning:
+            self._learn(t, h, gap)
+        return tau_ext, std, gap, (t >= self._t_valid and not self.last_out_of_range)
+
+    # ----------------------------------------------------------------------------- helpers
+    def _torque(self, raw: FloatArray, dq: FloatArray) -> FloatArray:
+        """τ from the signal (see :class:`JointTorqueInput`), range-checked."""
+        inputs = self.inputs
+        tau = raw if inputs.signal == "tau" else inputs.torque(raw, dq)
+        x = tau * inputs.inv_limit  # ‖τ/limit‖ < 1 ⇒ every |τ_j| < limit_j: the cheap test
+        self.last_out_of_range = not (x.dot(x) < 1.0 or inputs.in_range(tau, self._t_next))
+        return tau
+
+    def _reset_std(self) -> None:
+        self._std: FloatArray | None = None
+        self._std_h = -1.0
+        self._std_count = 0
+
+    def _noise_std(self, q: FloatArray, h: float) -> FloatArray | None:
+        """The std to report: :meth:`predicted_std` at the nominal period, cached.
+
+        None when no noise level was given; recomputed when the period estimate changes and,
+        with velocity noise (its weight M(q) moves with q), every ``STD_REFRESH`` samples.
+        """
+        if self.inputs.noise_std is None and self.velocity_noise is None:
+            return None
+        h_nom = self.nominal_period or h
+        if h_nom <= 0.0:
+            return self._std
+        self._std_count -= 1
+        stale = self.velocity_noise is not None and self._std_count <= 0
+        if self._std is None or stale or abs(h_nom - self._std_h) > 1e-6 * h_nom:
+            std = self._predicted_std(q, h_nom)
+            std.setflags(write=False)
+            self._std, self._std_h, self._std_count = std, h_nom, STD_REFRESH
+        return self._std
+
+    def _reset_clock(self) -> None:
+        self._t_prev = -math.inf
+        self._t0 = self._t_next = math.nan
+        self._t_valid = math.inf
+        self._intervals: list[float] = []
+        self._nominal: float | None = None
+        self._gap_limit = math.inf if self.period is None else self.gap_factor * self.period
+        self._learning = True
+
+    def _first_or_refuse(self, t: float, h: float) -> float:
+        """Return h = 0 for the first sample; raise :class:`TimeStampError` for a bad time stamp."""
+        if not math.isfinite(t):
+            raise TimeStampError(f"time stamp {t!r} is not finite; give times in [s]", field="t")
+        if self._t_prev == -math.inf:
+            return 0.0
+        raise TimeStampError(
+            f"time stamp {t!r} s does not follow the previous sample's {self._t_prev!r} s; "
+            "samples must come in strictly increasing time (sort them, drop duplicates, "
+            "or call reset() after a clock reset)",
+            field="t",
+        )
+
+    def _learn(self, t: float, h: float, gap: bool) -> None:
+        """Record the first time stamp and, without ``period``, the first intervals."""
+        if h == 0.0:
+            self._t0, self._t_valid = t, t + self.settle_time
+        elif not gap:
+            self._intervals.append(h)
+            self._nominal = statistics.median(self._intervals)
+            self._gap_limit = self.gap_factor * self._nominal
+        self._learning = self.period is None and len(self._intervals) < N_PERIOD

@@ -1,0 +1,288 @@
+"""What the estimators use as the robot's joint torque, from a :class:`JointSample`.
+
+:class:`JointTorqueInput` turns a sample into the link-side joint torque τ of
+``M(q)·q̈ + C(q, q̇)·q̇ + g(q) = τ + τ_ext``:
+
+* **measured torques** (``drive=None``): τ = ``sample.tau`` (link-side torque sensors);
+* **motor currents** through a :class:`~forcesense.robot.drive.DriveModel`:
+  τ = k·i − τ_f(q̇), friction compensated (the same law as ``DriveModel.joint_torque``, with the
+  constants bound once for the per-sample call).
+
+A **known payload** (:class:`KnownPayload`: a mass at a point of a frame, e.g. a tool) is a known
+external wrench, its weight W = [m·g_world; 0] at its centre of mass, with joint torque
+τ_payload = J_comᵀ·W. The estimators subtract it by computing g(q) with :attr:`gravity_model`,
+a copy of the robot's model with the payload's mass added to the frame's link: its generalized
+gravity is g(q) − τ_payload(q), so τ_ext excludes the payload at no extra cost per sample.
+Only the weight is known this way: the payload's inertia in fast motion is not modelled.
+
+**Validation**, per sample: wrong sizes raise :class:`~forcesense.errors.ShapeError` and NaN/Inf
+raise :class:`~forcesense.errors.NonFiniteError`, naming the signal, joint and time; a missing
+signal raises :class:`~forcesense.errors.InputError`. A torque beyond the robot's effort limit
+times ``limit_margin`` is physically implausible (wrong units, wrong drive gains, swapped
+columns): ``out_of_range="flag"`` marks the estimate invalid, ``"raise"`` refuses the sample
+with :class:`TorqueRangeError`. Joints without a positive, finite limit are not checked.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from forcesense._validate import FloatArray, as_float_array, positive
+from forcesense.errors import InputError, NonFiniteError, ShapeError
+from forcesense.robot.drive import DriveModel
+from forcesense.robot.model import RobotModel
+from forcesense.sensorless.estimation.samples import JointSample
+
+__all__ = ["OUT_OF_RANGE_POLICIES", "JointTorqueInput", "KnownPayload", "TorqueRangeError"]
+
+OUT_OF_RANGE_POLICIES = ("flag", "raise")
+
+
+class TorqueRangeError(InputError):
+    """A joint torque is beyond the robot's effort limit times the margin (see the module)."""
+
+
+@dataclass(frozen=True)
+class KnownPayload:
+    """A known mass fixed to a frame of the robot (a tool, a held part).
+
+    Attributes:
+        frame: the Pinocchio frame the payload is fixed to.
+        mass: its mass [kg], ≥ 0.
+        com_in_frame: (3,) its centre of mass in that frame [m].
+    """
+
+    frame: str
+    mass: float
+    com_in_frame: ArrayLike = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mass", positive(self.mass, "mass", allow_zero=True, unit="kg"))
+        com = as_float_array(self.com_in_frame, "com_in_frame", shape=(3,), readonly=True)
+        object.__setattr__(self, "com_in_frame", com)
+
+    def joint_torque(self, robot: RobotModel, q: ArrayLike) -> FloatArray:
+        """τ_payload = J_comᵀ·[m·g_world; 0] (nv,) [N·m]: the joint torque of its weight."""
+        J = robot.point_jacobian(q, self.frame, self.com_in_frame)
+        return np.asarray(J[:3].T @ (self.mass * np.asarray(robot.model.gravity.linear)))
+
+    def gravity_model(self, robot: RobotModel) -> pin.Model:
+        """A copy of ``robot.model`` with the payload's mass added to its frame's joint body."""
+        fid = robot.frame_id(self.frame)
+        model = pin.Model(robot.model)
+        frame = model.frames[fid]
+        j = frame.parentJoint
+        com_in_joint = frame.placement.act(np.asarray(self.com_in_frame))
+        model.inertias[j] = model.inertias[j] + pin.Inertia(
+            self.mass, com_in_joint, np.zeros((3, 3))
+        )
+        return model
+
+
+class _Friction(NamedTuple):
+    """DriveModel constants bound for the per-sample call."""
+
+    gains: FloatArray
+    coulomb: FloatArray
+    viscous: FloatArray
+    inv_eps: float
+    stribeck: tuple[FloatArray, FloatArray] | None  # (f_s − f_c, −1/v_s²)
+
+
+def per_joint_noise(value: ArrayLike | None, name: str, nv: int, unit: str) -> FloatArray | None:
+    """A noise std, scalar or (nv,), as a read-only (nv,) array (None stays None)."""
+    if value is None:
+        return None
+    arr = as_float_array(value, name, ndim=(0, 1))
+    if arr.ndim == 1 and arr.shape != (nv,):
+        raise ShapeError(f"{name} [{unit}] needs 1 or {nv} values, got {arr.shape}", field=name)
+    if np.any(arr < 0):
+        raise InputError(f"{name} [{unit}] must be non-negative", field=name)
+    out = np.broadcast_to(arr, (nv,)).copy()
+    out.setflags(write=False)
+    return out
+
+
+class JointTorqueInput:
+    """Turns samples into link-side joint torques (module docstring).
+
+    Args:
+        robot: the (nominal) robot model; samples follow its ``joint_names``.
+        drive: use ``sample.current`` through this drive model (reordered to the robot's
+            joints); None uses ``sample.tau``.
+        payload: a known payload whose weight is subtracted from τ_ext, or None.
+        limit_margin: torques beyond ``robot.torque_limit × limit_margin`` are out of range.
+        out_of_range: ``"flag"`` (estimate marked invalid) or ``"raise"``.
+        torque_noise: std of the measured torques [N·m] (scalar or (nv,)), for the std of τ_ext.
+        current_noise: std of the currents [A] (scalar or (nv,)), used with ``drive``.
+
+    Raises:
+        InputError: a drive whose joints differ from the robot's, a bad policy or margin.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        *,
+        drive: DriveModel | None = None,
+        payload: KnownPayload | None = None,
+        limit_margin: float = 1.5,
+        out_of_range: str = "flag",
+        torque_noise: ArrayLike | None = None,
+        current_noise: ArrayLike | None = None,
+    ) -> None:
+        nv = robot.nv
+        self.robot, self.nv, self.joint_names = robot, nv, robot.joint_names
+        if out_of_range not in OUT_OF_RANGE_POLICIES:
+            raise InputError(
+                f"out_of_range must be one of {OUT_OF_RANGE_POLICIES}, got {out_of_range!r}",
+                field="out_of_range",
+            )
+        self.out_of_range = out_of_range
+        self.limit_margin = positive(limit_margin, "limit_margin")
+        lim = robot.torque_limit * self.limit_margin
+        self.limit: FloatArray = np.where(np.isfinite(lim) & (lim > 0), lim, np.inf)
+        self.limit.setflags(write=False)
+        self.inv_limit: FloatArray = 1.0 / self.limit
+        self.inv_limit.setflags(write=False)
+        self.drive = None if drive is None else drive.reordered(robot.joint_names)
+        self.payload = payload
+        self.gravity_model: pin.Model = robot.model if payload is None else (
+            payload.gravity_model(robot))  # fmt: skip
+        self.signal = "tau" if drive is None else "current"
+        tn = per_joint_noise(torque_noise, "torque_noise", nv, "N·m")
+        cn = per_joint_noise(current_noise, "current_noise", nv, "A")
+        if self.drive is None:
+            self.noise_std = tn
+        else:
+            self.noise_std = None if cn is None else np.abs(self.drive.gains) * cn
+        self._shape = (nv,)
+        self._friction = None if self.drive is None else self._bind_friction(self.drive)
+
+    @staticmethod
+    def _bind_friction(drive: DriveModel) -> _Friction:
+        strib = None
+        if drive.stribeck is not None and drive.v_stribeck is not None:
+            strib = (drive.stribeck - drive.coulomb, -1.0 / drive.v_stribeck**2)
+        return _Friction(drive.gains, drive.coulomb, drive.viscous, 1.0 / drive.v_eps, strib)
+
+    # ------------------------------------------------------------------------- per sample
+    def arrays(self, sample: JointSample) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Return (q, q̇, signal) of ``sample`` as checked (nv,) float arrays (:meth:`checked`)."""
+        raw = sample.tau if self._friction is None else sample.current
+        return self.checked(sample.t, sample.q, sample.dq, raw)
+
+    def checked(
+        self, t: float, q: ArrayLike, dq: ArrayLike, raw: ArrayLike | None
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Return (q, q̇, signal) as (nv,) float arrays, checked.
+
+        The fast path accepts float64 arrays of the right size with finite values as they are;
+        anything else goes through :meth:`check` for a precise error (or a converted copy).
+        """
+        shape, f64, nd = self._shape, np.float64, np.ndarray
+        ok = (
+            type(q) is nd and type(dq) is nd and type(raw) is nd
+            and q.shape == shape and dq.shape == shape and raw.shape == shape
+            and q.dtype == f64 and dq.dtype == f64 and raw.dtype == f64
+        )  # fmt: skip
+        # one NaN/Inf anywhere makes these dot products non-finite (Inf·0 is NaN)
+        if ok and math.isfinite(q.dot(dq) + raw.dot(raw)):  # type: ignore[union-attr]
+            return q, dq, raw  # type: ignore[return-value]
+        return self.check(t, q, dq, raw)
+
+    def check(
+        self, t: float, q: ArrayLike, dq: ArrayLike, raw: ArrayLike | None
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Validate one sample fully; return copies of (q, q̇, signal).
+
+        Raises:
+            InputError: the signal this input uses is missing. ShapeError: wrong size.
+            NonFiniteError: NaN/Inf (the message names the joint and time).
+        """
+        at = f" (sample at t = {t!r} s)"
+        sig = self.signal
+        if raw is None:
+            hint = (
+                "give measured joint torques, or a DriveModel to use currents"
+                if sig == "tau"
+                else "give motor currents, or no drive model to use measured torques"
+            )
+            raise InputError(f"the sample has no {sig}{at}; {hint}", field=sig)  # fmt: skip
+        out = []
+        for name, value in (("q", q), ("dq", dq), (sig, raw)):
+            arr = as_float_array(value, name, ndim=1, finite=False)
+            if arr.shape != self._shape:
+                raise ShapeError(
+                    f"{name} has {arr.size} values{at}, the robot {self.robot.name} has "
+                    f"{self.nv} joints ({', '.join(self.joint_names)}); reorder or select the "
+                    "columns with robot.joint_order",
+                    field=name,
+                )
+            bad = np.flatnonzero(~np.isfinite(arr))
+            if len(bad):
+                raise self._nonfinite(name, arr, bad, at)
+            out.append(arr)
+        if not math.isfinite(sum(float(a @ a) for a in out)):
+            raise InputError(f"q, dq or {sig} hold absurdly large values{at}", field=sig)
+        return out[0], out[1], out[2]
+
+    def _nonfinite(self, name: str, arr: FloatArray, bad: np.ndarray, at: str) -> InputError:
+        joints = ", ".join(f"{self.joint_names[j]} = {arr[j]}" for j in bad)
+        return NonFiniteError(
+            f"{name} holds NaN/Inf{at}: {joints}; the estimator refused the sample and kept its "
+            "state: drop or interpolate it (the next sample then counts as a gap)",
+            field=name,
+        )
+
+    def torque(self, raw: FloatArray, dq: FloatArray) -> FloatArray:
+        """Link-side joint torque τ (nv,) [N·m] from the checked signal and velocity [rad/s].
+
+        Measured torques pass through; currents give k·i − τ_f(q̇) (``DriveModel``'s law).
+        """
+        fr = self._friction
+        if fr is None:
+            return raw
+        s = np.tanh(dq * fr.inv_eps)
+        if fr.stribeck is None:
+            return fr.gains * raw - (fr.coulomb * s + fr.viscous * dq)
+        # the Coulomb level raised near rest: f_c + (f_s − f_c)·exp(−(q̇/v_s)²)
+        level = fr.stribeck[0] * np.exp(dq * dq * fr.stribeck[1]) + fr.coulomb
+        return fr.gains * raw - (level * s + fr.viscous * dq)
+
+    def in_range(self, tau: FloatArray, t: float) -> bool:
+        """True when every |τ_j| ≤ limit_j; with ``out_of_range="raise"`` refuse otherwise.
+
+        Raises:
+            TorqueRangeError: a torque beyond the limit while the policy is ``"raise"``.
+        """
+        if not (np.abs(tau) > self.limit).any():
+            return True
+        if self.out_of_range == "raise":
+            raise TorqueRangeError(self.describe_out_of_range(tau, t), field=self.signal)
+        return False
+
+    def describe_out_of_range(self, tau: FloatArray, t: float) -> str:
+        """A message naming the joints whose torque is beyond the limit and likely causes."""
+        bad = np.flatnonzero(np.abs(tau) > self.limit)
+        joints = ", ".join(
+            f"{self.joint_names[j]} {tau[j]:.4g} N·m (limit {self.limit[j]:.4g})" for j in bad
+        )
+        cause = ("wrong units or columns of the torque signal" if self.drive is None
+                 else "wrong drive gains [N·m/A] or current units")  # fmt: skip
+        return (
+            f"joint torque beyond the effort limit × {self.limit_margin:g} at t = {t!r} s: "
+            f"{joints}; check for {cause}, or raise limit_margin"
+        )
+
+    def payload_torque(self, q: ArrayLike) -> FloatArray:
+        """τ_payload(q) (nv,) [N·m] that the estimators subtract (zeros without a payload)."""
+        if self.payload is None:
+            return np.zeros(self.nv)
+        return self.payload.joint_torque(self.robot, q)
