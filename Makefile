@@ -17,7 +17,7 @@ $(BIN)/python:
 
 $(STAMP): pyproject.toml Makefile | $(BIN)/python
 	$(BIN)/python -m pip install -q "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install -q -e ".[dev,viz,sim,ros,scale,learn]"
+	$(BIN)/python -m pip install -q -e ".[dev,viz,sim,ros,scale,learn,bench]"
 	@touch $(STAMP)
 
 demo: $(STAMP)

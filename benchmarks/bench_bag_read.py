@@ -2,11 +2,11 @@
 
 A ROS 2 MCAP bag with ``N`` ``sensor_msgs/JointState`` messages at 1 kHz (7 joints: position,
 velocity and effort; full run: N = 3,600,000, one hour; ``--quick``: 20,000) is written once
-into a temporary folder with ``forcesense.io.bags.write.write_bag``. Then it is read twice:
+into a temporary folder with ``forcesense.io.bags.write_bag``. Then it is read twice:
 
 1. ``baseline``: rosbags' plain loop, ``AnyReader`` with one ``deserialize`` per message,
    position/velocity/effort and the header stamp collected into arrays;
-2. ``forcesense``: ``forcesense.io.bags.read.read_bag(path, robot joint order)`` → a
+2. ``forcesense``: ``forcesense.io.read_bag(path, robot joint order)`` → a
    ``Recording`` (the bulk numpy decoder, time selection, alignment, validation).
 
 3. ``replay``: the model-based estimator over what was read (``ContactMonitor``: momentum
@@ -55,7 +55,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def make_bag(path: Path, n: int, seed: int) -> dict[str, Any]:
     """Write n JointState messages at 1 kHz (smooth random motion) into an MCAP bag."""
-    from forcesense.io.bags.write import JointStateTopic, write_bag
+    from forcesense.io.bags import JointStateTopic, write_bag
 
     rng = np.random.default_rng(seed)
     t = np.arange(n) / RATE
@@ -94,8 +94,8 @@ def read_baseline(path: Path) -> tuple[float, dict[str, np.ndarray]]:
 
 
 def read_forcesense(path: Path) -> tuple[float, Any]:
-    """forcesense.io.bags.read.read_bag into a Recording."""
-    from forcesense.io.bags.read import read_bag
+    """forcesense.io.read_bag into a Recording."""
+    from forcesense.io import read_bag
 
     start = time.perf_counter()
     rec = read_bag(path, joint_names=JOINTS)

@@ -29,9 +29,15 @@ from typing import Any
 
 import numpy as np
 
-from forcesense.ftsensor.calibration import evaluate, fit_calibration
-from forcesense.ftsensor.loadset import random_loads, simulate_loadset
-from forcesense.ftsensor.structures import CrossBeamSensor, ForceSensor3, StewartSensor
+from forcesense.ftsensor import (
+    CrossBeamSensor,
+    ForceSensor3,
+    StewartSensor,
+    evaluate,
+    fit_calibration,
+    random_loads,
+    simulate_loadset,
+)
 
 RATIO_TARGET = 1.10
 FLOOR_PCT_FS_TARGET = 0.1

@@ -3,9 +3,8 @@
 One simulated Panda whose true inertials differ from the model (every link's mass ±5 %, its
 centre of mass ±5 mm, uniform), 0.05 N·m joint-torque noise, 2¹⁸-count encoders, tracking
 smooth random motion of up to ~1 rad/s (inverse-dynamics controller on the nominal model).
-External torques come from the momentum observer (``MomentumObserver``, K = 100
-/s, ``--gain``) when it is installed, else from an emulation (first-order low-pass of
-RNEA_nominal − τ_measured at the same K, plus 0.05 N·m white noise); the output says which.
+External torques come from the momentum observer (``forcesense.sensorless.MomentumObserver``,
+K = 100 /s, ``--gain``, on the measured joint torques); the output names it.
 The gain trades latency for noise: a half-sine impact of peak A through the observer crosses a
 threshold θ after about √(2Tθ/(K·A·π)); measured on 100 impacts, 50 /s detects 89 % within
 10 ms, 100 /s 94 %, 200 /s 95 % (the rest: points near the joint axes, whose torque stays
@@ -34,7 +33,7 @@ thresholds (|mean| + 4σ of the calibration residual per joint, no velocity or m
 Usage::
 
     python benchmarks/bench_detection.py [--quick] [--seed N] [--json]
-        [--observer auto|emulated] [--false-alarm-s S] [--gain K]
+        [--false-alarm-s S] [--gain K]
 """
 
 from __future__ import annotations
@@ -50,12 +49,12 @@ from typing import Any
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
-from scipy.signal import lfilter
 
 from forcesense.robot import load_robot
+from forcesense.sensorless import JointTorqueInput, MomentumObserver
 from forcesense.sensorless.contact.localization import ContactLocalizer, SurfaceSampling
 from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, samples_of
-from forcesense.sensorless.events.collision import FEATURES, CollisionDetector, calibrate_thresholds
+from forcesense.sensorless.events import FEATURES, CollisionDetector, calibrate_thresholds
 from forcesense.sensorless.events.intent import ContactClassifier
 from forcesense.sim import JointController, JointReference, ModelMismatch, SensorSuite, simulate
 from forcesense.sim.contacts import Push, ScriptedForce, Tap
@@ -81,49 +80,27 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="free motion for the false-alarm count [s] (default 600, quick 20)",
     )
     p.add_argument("--gain", type=float, default=K_O, help="observer gain K_O [1/s]")
-    p.add_argument("--observer", choices=("auto", "emulated"), default="auto",
-                   help="auto: the momentum observer when installed")  # fmt: skip
     return p.parse_args(argv)
 
 
-def make_estimator(
-    robot: Any, which: str, gain: float = K_O
-) -> tuple[str, Callable[[Any], tuple[list, list]]]:
-    """Return (description, recording -> (estimates, samples))."""
-    if which == "auto":
-        try:
-            from forcesense.sensorless.estimation.inputs import JointTorqueInput
-            from forcesense.sensorless.estimation.observer import MomentumObserver
+def make_estimator(robot: Any, gain: float = K_O) -> tuple[str, Callable[[Any], tuple[list, list]]]:
+    """Return (description, recording -> (estimates, samples)) of the momentum observer."""
+    obs = MomentumObserver(robot, JointTorqueInput(robot, torque_noise=0.05), gain=gain)
 
-            obs = MomentumObserver(robot, JointTorqueInput(robot, torque_noise=0.05), gain=gain)
-
-            def real(rec: Any) -> tuple[list, list]:
-                s = obs.run(rec)
-                rows = zip(s.t, s.tau_ext, s.gap, s.valid, strict=True)
-                est = [ExternalTorqueEstimate(float(t), x, None, bool(g), bool(v))
-                       for t, x, g, v in rows]  # fmt: skip
-                return est, list(samples_of(rec))
-
-            return f"momentum observer (forcesense.sensorless), K = {gain:g} /s", real
-        except (ImportError, TypeError):
-            pass
-    rng = np.random.default_rng(12345)
-
-    def emulated(rec: Any) -> tuple[list, list]:
-        states = zip(rec.q, rec.dq, rec.ddq, strict=True)
-        raw = np.array([robot.inverse_dynamics(q, v, a) for q, v, a in states]) - rec.tau
-        a = np.exp(-gain * float(rec.t[1] - rec.t[0]))
-        r = lfilter([1 - a], [1, -a], raw, axis=0) + rng.normal(0.0, 0.05, raw.shape)
-        est = [ExternalTorqueEstimate(float(t), x) for t, x in zip(rec.t, r, strict=True)]
+    def run(rec: Any) -> tuple[list, list]:
+        s = obs.run(rec)
+        rows = zip(s.t, s.tau_ext, s.gap, s.valid, strict=True)
+        est = [ExternalTorqueEstimate(float(t), x, None, bool(g), bool(v))
+               for t, x, g, v in rows]  # fmt: skip
         return est, list(samples_of(rec))
 
-    return f"emulated observer (low-pass K = {gain:g} /s + 0.05 N·m white noise)", emulated
+    return f"momentum observer (forcesense.sensorless), K = {gain:g} /s", run
 
 
 class Setup:
     """The robot, its true mismatch, sensors, controller and the estimator."""
 
-    def __init__(self, seed: int, observer: str, gain: float = K_O) -> None:
+    def __init__(self, seed: int, gain: float = K_O) -> None:
         self.robot = robot = load_robot("panda")
         rng = np.random.default_rng(seed)
         links = robot.link_names
@@ -133,7 +110,7 @@ class Setup:
         )  # fmt: skip
         self.sensors = SensorSuite(torque_noise=0.05, encoder_counts=2**18)
         self.controller = JointController(robot, mode="inverse_dynamics")
-        self.observer, self.estimate = make_estimator(robot, observer, gain)
+        self.observer, self.estimate = make_estimator(robot, gain)
 
     def run(self, duration: float, reference: Any, contacts: Any = (), seed: int = 0) -> Any:
         """Simulate; return (recording, estimates, samples)."""
@@ -302,7 +279,7 @@ def classification(setup: Setup, detectors: dict, n: int, rng: np.random.Generat
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parse_args(argv)
     wall0 = time.perf_counter()
-    setup = Setup(args.seed, args.observer, args.gain)
+    setup = Setup(args.seed, args.gain)
     rng = np.random.default_rng(args.seed)
     cal_s, fa_s = (20.0, 20.0) if args.quick else (60.0, 600.0)
     fa_s = args.false_alarm_s if args.false_alarm_s is not None else fa_s

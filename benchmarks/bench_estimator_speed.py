@@ -14,8 +14,9 @@ Beside them, measured in the same run on the same samples:
   ``computeCoriolisMatrix``, g by ``computeGeneralizedGravity``, p = M·q̇ and the explicit-Euler
   De Luca update in plain numpy);
 * **peer**: the same computation with iDynTree (``KinDynComputations``: mass matrix, bias
-  forces, gravity), if the ``idyntree`` package is installed. iDynTree has no Coriolis matrix, so
-  Cᵀ·q̇ = Ṁ·q̇ − C·q̇ with Ṁ ≈ (M_k − M_{k−1})/h.
+  forces, gravity), if the ``idyntree`` package is installed (the ``bench`` extra; without it
+  the output says "peer not installed" and its rows read n/a). iDynTree has no Coriolis matrix,
+  so Cᵀ·q̇ = Ṁ·q̇ − C·q̇ with Ṁ ≈ (M_k − M_{k−1})/h.
 
 * the whole chain, median µs per ``ContactMonitor.update`` (observer + point force at the
   flange + collision detection with thresholds calibrated on the first half of the recording),
@@ -57,13 +58,14 @@ from forcesense.sensorless.estimation.inputs import JointTorqueInput
 from forcesense.sensorless.estimation.observer import MomentumObserver
 from forcesense.sensorless.estimation.residual import InverseDynamicsResidual
 from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, samples_of
-from forcesense.sensorless.events.collision import CollisionDetector, calibrate_thresholds
+from forcesense.sensorless.events import CollisionDetector, calibrate_thresholds
 from forcesense.sensorless.events.monitor import ContactMonitor
 from forcesense.sim import JointReference, SensorSuite, simulate
 
 TARGET_UPDATE_US = 15.0
 TARGET_REPLAY = 100_000.0
 GAIN = 50.0
+PEER_MISSING = "peer not installed: idyntree (pip install 'forcesense[bench]'); its rows read n/a"
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -262,13 +264,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                            velocity_noise=0.005)  # fmt: skip
     res = InverseDynamicsResidual(robot, inputs)
     base = Straightforward(robot, GAIN)
+    peer: IDynTreePeer | None = None
+    peer_version = None
     try:
-        peer: IDynTreePeer | None = IDynTreePeer(robot, GAIN)
         import idyntree
-
+    except ImportError:  # an optional peer: the output says that it is not installed
+        pass
+    else:
+        peer = IDynTreePeer(robot, GAIN)
         peer_version = getattr(idyntree, "__version__", "installed")
-    except ImportError:
-        peer, peer_version = None, None
 
     half = rec.slice(0, n // 2)
     cal_est = MomentumObserver(robot, inputs, gain=GAIN).run(half)
@@ -350,6 +354,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "rms_error_vs_truth_Nm": err,
         "peer": "idyntree" if peer is not None else None,
         "peer_version": peer_version,
+        "peer_status": (f"peer: idyntree {peer_version}" if peer is not None else PEER_MISSING),
         "target_update_us": TARGET_UPDATE_US,
         "target_replay_samples_per_s": TARGET_REPLAY,
         "thresholds_use_model_terms": thresholds.needs_model,
@@ -367,7 +372,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
 def _print_table(out: dict[str, Any]) -> None:
     us, rate = out["update_us_median"], out["replay_samples_per_s"]
-    print(f"Estimator speed: Panda (7 joints), {out['samples']} samples, one core\n")
+    print(f"Estimator speed: Panda (7 joints), {out['samples']} samples, one core")
+    print(f"  {out['peer_status']}\n")
     print(f"  {'':<44}{'us/update':>11}{'samples/s':>12}")
     labels = {
         "observer": "MomentumObserver.update",

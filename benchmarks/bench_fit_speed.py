@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from forcesense.ftsensor.calibration import fit_calibration
+from forcesense.ftsensor import fit_calibration
 
 TARGET_S_PER_100K = 0.1
 N_GAUGES, N_AXES = 8, 6

@@ -17,7 +17,13 @@ mapping (the time does not depend on where the samples come from): its wall time
 and validation RMSE (quick: 20,000 samples, 2 epochs).
 
 Targets (issue 8): inference ≤ 20 µs per sample; training on one million samples ≤ 5 minutes
-on this 2-core machine.
+on this 2-core machine. The quick run trains on 50 times fewer samples (training and
+validation), so it judges the training target on a projection, printed as such: its first
+epoch as measured (it holds the process's one-time warm-up, about 1 s) + its later epoch × 50
+(an epoch's cost is its batches, in proportion to the samples) × 21: 20 epochs, the most the
+full run does (early stopping may end it sooner), and one for the first epoch's extra cost
+(measured here: a first epoch of 100,000–1,000,000 samples takes about two later ones). On
+this machine the quick run projected 39 s where a full run measured 50 s (20 epochs).
 
 Usage::
 
@@ -39,12 +45,14 @@ from forcesense.learned.estimator import LearnedEstimator
 from forcesense.learned.export import OnnxEstimator, export_onnx
 from forcesense.learned.features import FeatureSpec
 from forcesense.learned.models import MLPConfig
-from forcesense.learned.numpy_mlp import NumpyMLP, _mlp_layers
+from forcesense.learned.numpy_mlp import NumpyMLP, mlp_layers
 from forcesense.learned.ood import InputDistribution
 from forcesense.learned.streaming import LearnedStream
 from forcesense.learned.train import TrainConfig, train
 
 D_IN, D_OUT = 28, 7
+FULL_SAMPLES, FULL_EPOCHS = 1_000_000, 20
+TARGET_TRAINING_S = 300.0  # [s]: 5 minutes for the full run
 
 
 def mapping(X: np.ndarray) -> np.ndarray:
@@ -66,7 +74,7 @@ def timed(fn: Any, x: np.ndarray, n: int) -> dict[str, float]:
 
 def stream_timing(result: Any, X: np.ndarray, x: np.ndarray, n: int) -> dict[str, float]:
     """Per-sample LearnedStream.update of a hybrid 3-member estimator (7 joints × 4 signals)."""
-    ws, bs, act = _mlp_layers(result)
+    ws, bs, act = mlp_layers(result)
     member = {"weights": ws, "biases": bs, "activation": act, "x_mean": result.x_mean,
               "x_std": result.x_std, "y_mean": result.y_mean, "y_std": result.y_std}  # fmt: skip
     joints = tuple(f"panda_joint{i}" for i in range(1, 8))
@@ -84,6 +92,21 @@ def stream_timing(result: Any, X: np.ndarray, x: np.ndarray, n: int) -> dict[str
     return timed(step, x, n)
 
 
+def full_run_seconds(t_train: float, per_epoch: list[float], n_train: int) -> dict[str, Any]:
+    """The full run's training time [s]: measured, or projected from a smaller run (docstring)."""
+    if n_train >= FULL_SAMPLES or len(per_epoch) < 2:
+        return {"full_run_s": t_train, "full_run_basis": "measured"}
+    scale = FULL_SAMPLES / n_train
+    first, later = per_epoch[0], float(np.median(per_epoch[1:]))
+    return {
+        "full_run_s": first + later * scale * (FULL_EPOCHS + 1),
+        "first_epoch_s": first,
+        "later_epoch_s": later,
+        "full_run_basis": f"projected: first epoch {first:.2f} s + {later:.3f} s per later epoch "
+        f"× {scale:g} (samples) × {FULL_EPOCHS + 1} (epochs: the most, and the first's extra)",
+    }
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="1,000 calls, 20,000 samples")
@@ -95,12 +118,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     torch.set_num_threads(1)
     t_start = time.perf_counter()
     rng = np.random.default_rng(args.seed + 1)
-    n_train = 20_000 if args.quick else 1_000_000
+    n_train = 20_000 if args.quick else FULL_SAMPLES
     X = rng.normal(size=(n_train, D_IN))
     Y = mapping(X)
     Xv = rng.normal(size=(max(n_train // 10, 1000), D_IN))
     Yv = mapping(Xv)
-    epochs = 2 if args.quick else 20
+    epochs = 2 if args.quick else FULL_EPOCHS
     cfg = TrainConfig(epochs=epochs, batch_size=1024, patience=3, seed=args.seed, threads=2)
     per_epoch: list[float] = []
     last = [time.perf_counter()]
@@ -134,13 +157,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "inference": inference,
         "training": {"samples": n_train, "epochs_run": len(result.history),
                      "seconds": t_train, "seconds_per_epoch": epoch_s,
-                     "validation_rmse": rmse, "target_std": float(Yv.std())},
+                     "validation_rmse": rmse, "target_std": float(Yv.std()),
+                     "target_s": TARGET_TRAINING_S, **full_run_seconds(t_train, per_epoch,
+                                                                      n_train)},
         "agreement_numpy_torch": float(np.max(np.abs(numpy_mlp.predict(Xv[:100])
                                                      - result.predict(Xv[:100])))),
     }  # fmt: skip
     best = min(inference["numpy"]["median_us"], inference["onnxruntime"]["median_us"])
     out["pass"] = {"inference_20us": best <= 20.0,
-                   "training_5min": t_train <= 300.0}  # fmt: skip
+                   "training_5min": out["training"]["full_run_s"] <= TARGET_TRAINING_S}  # fmt: skip
     out["seconds"] = time.perf_counter() - t_start
     if args.json:
         print(json.dumps(out, indent=1))
@@ -157,8 +182,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     t = out["training"]
     print(f"\n  training on {t['samples']:,} samples (batch 1024, 2 threads): "
           f"{t['epochs_run']} epochs in {t['seconds']:.1f} s ({t['seconds_per_epoch']:.1f} s "
-          f"per epoch; target ≤ 300 s: {ok[out['pass']['training_5min']]}); validation RMSE "
-          f"{t['validation_rmse']:.4f} (target std {t['target_std']:.3f})")  # fmt: skip
+          f"per epoch); validation RMSE {t['validation_rmse']:.4f} (target std "
+          f"{t['target_std']:.3f})\n  training on {FULL_SAMPLES:,} samples: "
+          f"{t['full_run_s']:.1f} s, {t['full_run_basis']}; target ≤ {TARGET_TRAINING_S:g} s: "
+          f"{ok[out['pass']['training_5min']]}")  # fmt: skip
     print(f"\n({out['seconds']:.1f} s)")
     return out
 

@@ -25,9 +25,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from forcesense.ftsensor.payload import Payload, compensate, tool_wrench
-from forcesense.ftsensor.payload_fit import identify_payload
-from forcesense.ftsensor.poses import suggest_poses
+from forcesense.ftsensor import Payload, compensate, identify_payload, suggest_poses, tool_wrench
 
 TOOL = Payload(1.2, [0.010, -0.005, 0.060], [1.5, -0.7, 3.0, 0.05, -0.02, 0.01])
 NOISE = np.array([0.05] * 3 + [0.002] * 3)

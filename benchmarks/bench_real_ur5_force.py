@@ -95,8 +95,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from forcesense.errors import ObservabilityError
-from forcesense.ftsensor.alignment import check_axis_signs, estimate_alignment
-from forcesense.io.logs.load import (
+from forcesense.ftsensor import check_axis_signs, estimate_alignment
+from forcesense.io.logs import (
     AlignedLog,
     LogMapping,
     LogStream,

@@ -65,7 +65,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 import bench_real_ur5_force as U
-from forcesense.io.logs.load import bundled_mapping
+from forcesense.io.logs import bundled_mapping
 from forcesense.learned import (
     FeatureSpec,
     LearnedEstimator,

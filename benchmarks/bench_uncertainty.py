@@ -29,9 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from forcesense.ftsensor.calibration import fit_calibration
-from forcesense.ftsensor.loadset import random_loads, simulate_loadset
-from forcesense.ftsensor.structures import CrossBeamSensor
+from forcesense.ftsensor import CrossBeamSensor, fit_calibration, random_loads, simulate_loadset
 
 LOW, HIGH = 0.8, 1.2
 OFFSET_RMS = 20e-6  # gauge zero offsets [strain]

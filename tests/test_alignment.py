@@ -13,7 +13,7 @@ from forcesense.errors import (
     ObservabilityError,
     ShapeError,
 )
-from forcesense.ftsensor.alignment import (
+from forcesense.ftsensor import (
     AlignmentResult,
     SignReport,
     check_axis_signs,

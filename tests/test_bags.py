@@ -1,4 +1,4 @@
-"""ROS bags in and out (forcesense.io.bags.read, forcesense.io.bags.write) and the bag benchmark.
+"""ROS bags in and out (forcesense.io.bags: read, write) and the bag benchmark.
 
 Real data: the unmodified UR3 messages in tests/data/ur3_bags_aspectum (see its README),
 checked against rosbags' own per-message deserialization. Other bags are written by the
@@ -26,9 +26,7 @@ from rosbags.rosbag2 import Writer as Writer2
 
 from benchutil import check_finite, run_quick
 from forcesense.errors import InputError, MissingDependencyError, UnitError
-from forcesense.io.bags import read as bags
-from forcesense.io.bags import write as bag_write
-from forcesense.io.bags.read import (
+from forcesense.io.bags import (
     BagCorruptError,
     BagDamageWarning,
     BagError,
@@ -37,23 +35,23 @@ from forcesense.io.bags.read import (
     BagTypeError,
     EmptyTopicError,
     JointNameError,
+    JointStateTopic,
     TopicSpec,
+    WrenchTopic,
     bag_mapping_from_dict,
     bag_topics,
+    encode_messages,
     load_bag,
     read_bag,
     read_bag_mapping_toml,
-    typestore,
-)
-from forcesense.io.bags.write import (
-    JointStateTopic,
-    WrenchTopic,
-    encode_messages,
     time_origin_ns,
+    typestore,
     write_bag,
     write_estimates,
     write_recording_bag,
 )
+from forcesense.io.bags import write as bag_write
+from forcesense.io.bags.decode import decode_block
 from forcesense.recording import Recording, RecordingError
 
 DATA = Path(__file__).resolve().parent / "data" / "ur3_bags_aspectum"
@@ -390,7 +388,7 @@ def test_bulk_decoder_matches_rosbags(ros):
     ser = store.serialize_ros1 if ros == 1 else store.serialize_cdr
     des = store.deserialize_ros1 if ros == 1 else store.deserialize_cdr
     raws = [bytes(ser(m, msgtype)) for m in msgs]
-    groups, bad = bags._decode_block(raws, msgtype, "ros1" if ros == 1 else "cdr", store.fielddefs)
+    groups, bad = decode_block(raws, msgtype, "ros1" if ros == 1 else "cdr", store.fielddefs)
     assert not bad
     seen = np.zeros(len(raws), int)
     for g in groups:
@@ -405,7 +403,7 @@ def test_bulk_decoder_matches_rosbags(ros):
             assert g.leaves["header.stamp.nanosec"][j, 0] == m.header.stamp.nanosec
     assert np.all(seen == 1)
     # a message that does not fit the definition is reported, not decoded
-    groups, bad = bags._decode_block(
+    groups, bad = decode_block(
         [raws[0][:-3]], msgtype, "ros1" if ros == 1 else "cdr", store.fielddefs
     )
     assert bad and not groups
@@ -940,7 +938,7 @@ def test_big_endian_cdr_matches_rosbags():
     body += b"\x00" * ((-len(body)) % 8) + struct.pack(">6d", 1, 2, 3, 4, 5, 6)
     raw = b"\x00\x00\x00\x00" + body  # CDR_BE
     m = store.deserialize_cdr(raw, mt)
-    (g,), bad = bags._decode_block([raw], mt, "cdr", store.fielddefs)
+    (g,), bad = decode_block([raw], mt, "cdr", store.fielddefs)
     assert not bad and g.layout.strings["header.frame_id"] == m.header.frame_id == "ft"
     assert g.leaves["header.stamp.nanosec"][0, 0] == m.header.stamp.nanosec == 345
     got = [g.leaves[f"wrench.{a}.{c}"][0, 0] for a in ("force", "torque") for c in "xyz"]

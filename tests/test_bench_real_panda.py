@@ -53,6 +53,20 @@ def test_quick_json(out):
     assert out["inertial"]["model_check_max_abs_Nm"] < 1e-8
     assert out["inertial"]["base_parameters"] > 0
     assert all(v > 0 for v in out["seconds_per_sample"].values())
+    # The nominal rows need no identification, so they mean something in quick mode too: the
+    # nominal model explains the measured torque on every joint (RMS of τ_ext / RMS of τ:
+    # measured 0.19-0.92; a sign or frame bug in gravity or the observer exceeds 1) and the
+    # online estimators agree with the offline reference (measured within 10 % per joint).
+    nominal = rows["observer, nominal, q̇ 30 Hz"]
+    assert max(nominal["rel_rms"]) < 1.0 and sum(nominal["rel_rms"]) / nv < 0.6  # 0.44
+    ref = rows["offline reference (nominal)"]["rms"]
+    for key in ("observer, nominal, q̇ 30 Hz", "observer, nominal, q̇ unfiltered",
+                "residual, nominal"):  # fmt: skip
+        assert rows[key]["rms"] == pytest.approx(ref, rel=0.15)
+    # the residual and the observer on unfiltered q̇ are two forms of one estimate
+    assert rows["residual, nominal"]["rms"] == pytest.approx(
+        rows["observer, nominal, q̇ unfiltered"]["rms"], rel=0.02
+    )
 
 
 def test_main_prints_table(capsys):

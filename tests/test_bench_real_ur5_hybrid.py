@@ -33,3 +33,10 @@ def test_benchmark_quick():
     guarded = out["rmse"]["all"]["hybrid, OOD → model-based (tared)"]
     if out["ood_share_test"] == 1.0:
         assert guarded["vector"] == pytest.approx(out["model_based"]["vector"], rel=1e-9)
+    # Quick (638 training rows, 5 epochs): measured model-based 7.04 N RMS against the F/T
+    # sensor (the UR controller's own log_tcp_force: 8.48 N), hybrid 7.13 N (reduction −1 %);
+    # a frame or sign bug in the model-based force, or a hybrid that learned the wrong residual,
+    # is far off these.
+    ur = out["rmse"]["all"]["UR log_tcp_force (tared)"]["vector"]
+    assert 4.0 < out["model_based"]["vector"] < min(10.0, ur)
+    assert out["reduction"] > -0.25

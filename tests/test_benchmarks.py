@@ -1,7 +1,9 @@
-"""Each benchmark runs in quick mode, exits 0 and reports finite, sane figures.
+"""Each benchmark runs in quick mode (seeded) and reports its key figures near their targets.
 
-The benchmarks' targets are not asserted here (figures belong to the benchmarks); these tests
-catch rot: a script that no longer runs, a JSON that lost a field, a NaN or a negative ratio.
+The quick runs are deterministic except for timings: each accuracy figure is bounded near the
+value it gives now (measured with --seed 1, beside each bound) or its target, tight enough that
+a real regression (a sign or frame bug, a broken fit) breaks it; timings, on shared 2-core
+machines, get generous bounds on ratios measured in the same run.
 """
 
 import pytest
@@ -41,6 +43,10 @@ def test_calibration_accuracy(accuracy):
             # The floor is the error of the true K; a fit from 60 noisy loads cannot be far
             # better on average, and a ratio far above 1 means the fit broke.
             assert 0.5 < r["ratio"] < 10
+            # measured 1.013-1.102 (expected 1.033-1.057; target ≤ 1.1 in the full run)
+            assert abs(r["ratio"] - case["expected_ratio"]) < 0.1
+            assert r["rmse_pct_fs"] < 0.1  # measured ≤ 0.054 % FS (floor target 0.1 % FS)
+            assert r["floor_pct_fs"] < out["floor_pct_fs_target"]
             assert isinstance(r["ratio_pass"], bool)
             assert isinstance(r["floor_pass"], bool)
 
@@ -56,7 +62,11 @@ def test_uncertainty(uncertainty):
         assert r["wrench_std_empirical"] > 0
         assert 0 < r["wrench_ratio"] < 10
         assert 0 < r["K_std_median_ratio"] < 10
+        # reported / empirical std, 30 repetitions: measured 0.96-1.13 (target 0.8-1.2)
+        assert 0.75 < r["wrench_ratio"] < 1.35
+        assert 0.75 < r["K_std_median_ratio"] < 1.35
     assert 0 < out["K_std_median_ratio"] < 10
+    assert out["target"][0] < out["K_std_median_ratio"] < out["target"][1]  # measured 1.02
     assert isinstance(out["all_pass"], bool)
 
 
@@ -73,6 +83,13 @@ def test_fit_speed(speed):
     assert isinstance(out["pass"], bool)
     # The fit on noise-level data reproduces the training loads to well under full scale.
     assert all(0 < v < 10 for v in out["train_rmse"])
+    # within 1.5 % of each axis' full scale (200, 200, 400 N; 10 N·m): measured 0.25, 0.22,
+    # 2.84 N, 0.028, 0.041, 0.050 N·m
+    scale = [200.0, 200.0, 400.0, 10.0, 10.0, 10.0]
+    assert all(v < 0.015 * fs for v, fs in zip(out["train_rmse"], scale, strict=True))
+    # timing, loose: best of 3 measured 0.021-0.085 s (target 0.02 s for 20,000 samples; the
+    # ratio to the lstsq baseline swings 0.8-21 with the BLAS threads here, so it is not bound)
+    assert out["fit_best_s"] < 1.0
 
 
 def test_main_prints_tables(capsys):
@@ -96,6 +113,11 @@ def test_payload():
     assert 0 < out["mass_err_g"]["median"] < 100
     assert 0 < out["comp_force_rms_N"]["median"] < out["baseline_raw_force_rms_N"]
     assert out["removed_pct"] > out["baseline_tare_removed_pct"]
+    # the targets (on the 95th percentile) hold in quick mode too: measured mass 1.23 g
+    # (≤ 2 g), centre of mass 0.14 mm (≤ 1 mm), compensated force 0.090 N RMS (≤ 0.1 N: the
+    # noise floor is √3 · 0.05 = 0.087 N), 99.3 % of the non-contact error removed (> 95 %)
+    assert out["pass"] == {"mass": True, "com": True, "compensated": True, "removed": True}
+    assert 0.2 < out["mass_err_g"]["median"] / out["mass_err_g"]["reported_std"] < 2.0  # 0.40
 
 
 def test_identification_twin():
@@ -103,14 +125,43 @@ def test_identification_twin():
     check_finite(out)
     assert out["trials"] == 1
     assert 0 <= out["worst_gain_err_pct"] < 100 and out["worst_rmse_over_noise"] > 0
+    # at the targets: measured gain 0.15 % (≤ 1 %), friction 3.5 % (≤ 5 %), held-out RMSE
+    # 0.22× the current noise (≤ 1.5×); the no-friction baseline is 50-80× worse
+    assert out["worst_gain_err_pct"] < 1.0
+    assert out["worst_friction_err_pct"] < 5.0
+    assert out["worst_rmse_over_noise"] < 1.5
+    pj = out["per_joint"]
+    assert all(r < b / 10 for r, b in zip(pj["rmse"], pj["rmse_baseline"], strict=True))
 
 
 def test_detection():
     out = run_quick("bench_detection.py")
     check_finite(out)
+    assert out["observer"].startswith("momentum observer (forcesense.sensorless)")
+    dyn, base = out["impacts"]["dynamic"], out["impacts"]["baseline"]
+    # 20 s of free motion: no false alarm (measured 0, the static baseline 16)
+    assert out["false_alarms"]["dynamic"]["events"] == 0
+    assert out["false_alarms"]["baseline"]["events"] > 0
+    # 20 impacts, all detected; measured median delay 5 ms, 95 % within 10 ms
+    assert dyn["detected"] == dyn["impacts"] == 20
+    assert dyn["delay_ms_median"] < 10.0 and dyn["within_10ms"] >= 0.85
+    # isolation on links 4-7: measured 1.0 (primary) and 1.0 (candidates), target 95 %
+    assert dyn["isolation_primary_links4to7"] >= 0.9
+    assert dyn["isolation_candidates_links4to7"] >= 0.95
+    assert dyn["isolation_primary_links4to7"] >= base["isolation_primary_links4to7"]
+    # 12 contacts classified: measured 100 %, target 95 %
+    assert out["classification"]["dynamic"]["accuracy"] >= 0.9
 
 
 def test_contact_accuracy():
     out = run_quick("bench_contact_accuracy.py")
     check_finite(out)
     assert 0 < out["mismatch"]["rmse_N"] < out["mismatch"]["untared_rmse_N"] + 1.0
+    # at the targets: measured 0.25 N with mismatch (≤ 0.5 N), 0.14 N without (≤ 0.3 N),
+    # 0.25 N at the hand in motion (≤ 1 N); taring removes most of the mismatch (0.80 N)
+    assert out["pass"] == {"static_mismatch": True, "static_exact": True, "motion": True}
+    assert out["mismatch"]["rmse_N"] < 0.6 * out["mismatch"]["untared_rmse_N"]
+    # the same τ_ext solved by a plain lstsq at the true point agrees within 5 %
+    for case in ("no_mismatch", "mismatch"):
+        r = out[case]
+        assert r["rmse_N"] == pytest.approx(r["baseline_lstsq_rmse_N"], rel=0.05)

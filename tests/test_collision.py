@@ -15,7 +15,7 @@ from scipy.signal import lfilter
 from forcesense.errors import InputError, NonFiniteError, ObservabilityError, ShapeError
 from forcesense.robot import load_robot
 from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, JointSample, samples_of
-from forcesense.sensorless.events.collision import (
+from forcesense.sensorless.events import (
     CollisionDetector,
     CollisionThresholds,
     calibrate_thresholds,

@@ -10,12 +10,9 @@ from forcesense.errors import (
     ShapeError,
 )
 from forcesense.robot import load_robot
-from forcesense.sensorless.contact.observability import (
-    DEFAULT_DAMPING,
-    damping_value,
-    describe_direction,
-    point_mesh_distance,
-)
+from forcesense.robot.meshes import point_mesh_distance
+from forcesense.sensorless.contact.observability import describe_direction
+from forcesense.sensorless.contact.solve import DEFAULT_DAMPING, damping_value
 from forcesense.sensorless.contact.wrench import (
     ContactWrenchEstimator,
     build_contact_problem,

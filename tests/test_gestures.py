@@ -5,7 +5,7 @@ import pytest
 
 from forcesense.errors import InputError, NonFiniteError, ShapeError
 from forcesense.robot import load_robot
-from forcesense.sensorless.contact.observability import point_mesh_distance
+from forcesense.robot.meshes import point_mesh_distance
 from forcesense.sensorless.touch import (
     BUILTIN_TEMPLATES,
     ButtonPanel,

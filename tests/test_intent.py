@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate
-from forcesense.sensorless.events.collision import CollisionState
+from forcesense.sensorless.events import CollisionState
 from forcesense.sensorless.events.intent import ContactClassifier
 
 DT, THETA = 1e-3, np.full(7, 1.0)

@@ -7,13 +7,13 @@ from scipy.spatial import ConvexHull
 from benchutil import check_finite, run_quick
 from forcesense.errors import ForcesenseError, InputError, NonFiniteError, ShapeError
 from forcesense.robot import load_robot
+from forcesense.robot.meshes import point_mesh_distance
 from forcesense.sensorless.contact.localization import (
     DEFAULT_CLEARANCE,
     ContactLocalizer,
     SurfaceSampling,
     localize_contact,
 )
-from forcesense.sensorless.contact.observability import point_mesh_distance
 from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate
 from forcesense.sim.scenarios import home, into_surface, surface_point
 from forcesense.spatial import make_transform, transform_wrench

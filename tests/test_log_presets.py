@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 
 from forcesense.errors import ForcesenseError, InputError
-from forcesense.io.logs.load import (
+from forcesense.io.logs import (
     LogMapping,
     StreamSpec,
     align_streams,
     bundled_mapping,
     bundled_mappings,
     load_log,
-    load_recording,
+    read_log,
     read_mapping_toml,
 )
 from forcesense.recording import Recording, RecordingError
@@ -191,7 +191,7 @@ def test_bundled_presets_are_listed_and_round_trip_through_toml(tmp_path):
 def test_ur_record_py_layout(tmp_path):
     rec = _truth(UR, 1000.0 + np.arange(300) * 0.008)  # CB3: 125 Hz, controller time [s]
     _write_ur_record_py(tmp_path / "robot_data.csv", rec)
-    back = load_recording(tmp_path / "robot_data.csv", "ur_rtde")
+    back = read_log(tmp_path / "robot_data.csv", "ur_rtde")
     np.testing.assert_array_equal(back.t, rec.t)  # repr() of floats: exact
     for f in ("q", "dq", "current", "tau_cmd"):
         np.testing.assert_array_equal(getattr(back, f), getattr(rec, f))
@@ -218,7 +218,7 @@ def test_ur_rtde_start_file_recording_layout_drops_a_doubled_state(tmp_path):
 def test_franka_logtocsv_layout(tmp_path, old):
     rec = _truth(PANDA, 5.0 + np.arange(500) * 0.001)  # 1 kHz, integer ms
     tau_ext = _write_logtocsv(tmp_path / "log.csv", rec, old=old)
-    back = load_recording(tmp_path / "log.csv", "franka_logtocsv")
+    back = read_log(tmp_path / "log.csv", "franka_logtocsv")
     np.testing.assert_allclose(back.t, rec.t, rtol=0, atol=1e-12)
     for f in ("q", "dq", "tau"):
         _close(getattr(back, f), getattr(rec, f), 6e-6)
@@ -255,7 +255,7 @@ def test_franka_generic_layouts_with_prefixes_and_one_based_names(tmp_path):
     buf = io.StringIO()
     np.savetxt(buf, data, delimiter=",", header=",".join(head), comments="", fmt="%.17g")
     (tmp_path / "a.csv").write_text(buf.getvalue())
-    a = load_recording(tmp_path / "a.csv", "franka_generic")
+    a = read_log(tmp_path / "a.csv", "franka_generic")
     np.testing.assert_array_equal(a.q, rec.q)
     np.testing.assert_array_equal(a.tau, rec.tau)
     # another: tab-separated, "timestamp", 1-based q1..q7 without a prefix
@@ -264,7 +264,7 @@ def test_franka_generic_layouts_with_prefixes_and_one_based_names(tmp_path):
     np.savetxt(buf, np.column_stack([rec.t, rec.q, rec.dq]), delimiter="\t",
                header="\t".join(head), comments="", fmt="%.17g")  # fmt: skip
     (tmp_path / "b.csv").write_text(buf.getvalue())
-    b = load_recording(tmp_path / "b.csv", "franka_generic")
+    b = read_log(tmp_path / "b.csv", "franka_generic")
     np.testing.assert_array_equal(b.dq, rec.dq)
     s = load_log(tmp_path / "b.csv", bundled_mapping("franka_generic"))
     assert s["q"].report["columns"][0] == "q1" and "tau" not in s
@@ -273,7 +273,7 @@ def test_franka_generic_layouts_with_prefixes_and_one_based_names(tmp_path):
 def test_kuka_fri_pyfri_layout_differentiates_q(tmp_path):
     rec = _truth(KUKA, 2.0 + np.arange(1500) * 0.001)
     tau_ext, shift = _write_pyfri(tmp_path / "fri.csv", rec)
-    back = load_recording(tmp_path / "fri.csv", "kuka_fri")
+    back = read_log(tmp_path / "fri.csv", "kuka_fri")
     np.testing.assert_allclose(back.t, rec.t + shift, rtol=0, atol=1e-6)  # tsec + tnsec
     _close(back.q, rec.q, 6e-6)
     _close(back.tau, rec.tau, 6e-6)
@@ -284,7 +284,7 @@ def test_kuka_fri_pyfri_layout_differentiates_q(tmp_path):
     s = load_log(tmp_path / "fri.csv", bundled_mapping("kuka_fri"))
     _close(s["tau_ext_ref"].values, tau_ext, 6e-6)
     with pytest.raises(RecordingError, match="dq_from_q"):
-        load_recording(tmp_path / "fri.csv", "kuka_fri", dq_from_q=False)
+        read_log(tmp_path / "fri.csv", "kuka_fri", dq_from_q=False)
 
 
 def test_custom_toml_mapping_for_a_layout_of_ones_own(tmp_path):
@@ -320,7 +320,7 @@ columns = ["Fx", "Fy", "Fz", "Mx", "My", "Mz"]
 frame = "sensor"
 """
     )
-    back = load_recording(tmp_path, tmp_path / "mine.toml")
+    back = read_log(tmp_path, tmp_path / "mine.toml")
     np.testing.assert_allclose(back.q, rec.q, rtol=1e-10)
     np.testing.assert_allclose(back.wrench, rec.wrench, rtol=1e-10, atol=1e-12)
     assert back.ft_frame == "sensor" and back.metadata["mapping"] == "mine"

@@ -1,4 +1,4 @@
-"""The per-signal CSV log loader (forcesense.io.logs.load) and the real UR5 force benchmark.
+"""The per-signal CSV log loader (forcesense.io.logs) and the real UR5 force benchmark.
 
 Real data: the unmodified Movement_No10 excerpt in tests/data/ur5_kkufieta (see its README);
 defects the excerpt does not have (cut-off lines, NaN, backwards stamps) are made in tmp_path.
@@ -13,15 +13,15 @@ import pytest
 
 from benchutil import check_finite, run_quick
 from forcesense.errors import InputError, UnitError
-from forcesense.io.logs.load import (
+from forcesense.io.logs import (
     LogMapping,
     StreamSpec,
     align_streams,
     bundled_mapping,
     estimate_clock_offset,
     load_log,
-    load_recording,
     mapping_from_dict,
+    read_log,
     read_mapping_toml,
 )
 from forcesense.recording import RecordingError
@@ -173,12 +173,24 @@ def test_damaged_end_of_a_real_file_is_cut_off_and_reported(tmp_path):
     assert a.report.streams["ft"].coverage < 0.9 and a.report.streams["q"].problems == []
 
 
-def test_load_recording_reads_the_real_subset_in_one_call():
-    rec = load_recording(NO10, "ur5_kkufieta")
+def test_read_log_reads_the_real_subset_in_one_call():
+    rec = read_log(NO10, "ur5_kkufieta")
     assert rec.robot == "ur5" and rec.wrench is not None and rec.ft_frame == "ft_sensor"
     ft = rec.metadata["log_report"]["streams"]["ft"]
     assert ft["offset"] == pytest.approx(-0.00115, abs=1e-6)
     assert ft["offset_source"] == "start-time files" and ft["rate"] == pytest.approx(208, rel=0.02)
+
+
+def test_read_log_is_the_faces_name_and_load_recording_names_it():
+    import forcesense.io
+    import forcesense.io.logs
+
+    assert forcesense.io.read_log is read_log is forcesense.io.logs.read_log
+    for face in (forcesense.io, forcesense.io.logs):
+        with pytest.raises(ImportError, match="renamed read_log"):
+            face.load_recording  # noqa: B018
+    with pytest.raises(ImportError, match="read_log"):
+        from forcesense.io import load_recording  # noqa: F401
 
 
 def test_repeats_can_be_dropped(tmp_path):

@@ -12,7 +12,7 @@ from forcesense.sensorless.contact.wrench import ContactWrenchEstimator
 from forcesense.sensorless.estimation.inputs import JointTorqueInput
 from forcesense.sensorless.estimation.observer import MomentumObserver
 from forcesense.sensorless.estimation.samples import samples_of
-from forcesense.sensorless.events.collision import CollisionDetector, CollisionThresholds
+from forcesense.sensorless.events import CollisionDetector, CollisionThresholds
 from forcesense.sensorless.events.monitor import ContactMonitor
 from forcesense.sim import JointReference, SensorSuite, simulate
 from forcesense.sim.contacts import Push, ScriptedForce

@@ -1,81 +1,41 @@
 import importlib
+from pathlib import Path
 
 import pytest
 
-MODULES = [
-    "forcesense",
-    "forcesense.errors",
-    "forcesense.learned",
-    "forcesense.learned.features",
-    "forcesense.learned.dataset",
-    "forcesense.learned.generate",
-    "forcesense.learned.ood",
-    "forcesense.spatial",
-    "forcesense.units",
-    "forcesense.io",
-    "forcesense.ftsensor.structures",
-    "forcesense.ftsensor.calibration",
-    "forcesense.ftsensor.atical",
-    "forcesense.ftsensor.loadset",
-    "forcesense.ftsensor.alignment",
-    "forcesense.ftsensor.axis_signs",
-    "forcesense.ftsensor.netft",
-    "forcesense.ftsensor.payload",
-    "forcesense.ftsensor.payload_fit",
-    "forcesense.ftsensor.compensator",
-    "forcesense.ftsensor.poses",
-    "forcesense.recording",
-    "forcesense.robot",
-    "forcesense.robot.drive",
-    "forcesense.robot.identify",
-    "forcesense.sim",
-    "forcesense.sim.contacts",
-    "forcesense.sim.scenarios",
-    "forcesense.io.realdata",
-    "forcesense.io.logs.load",
-    "forcesense.sensorless.estimation.samples",
-    "forcesense.sensorless.estimation.observer",
-    "forcesense.sensorless.estimation.residual",
-    "forcesense.sensorless.estimation.inputs",
-    "forcesense.sensorless.contact.wrench",
-    "forcesense.sensorless.events.collision",
-    "forcesense.sensorless.events.intent",
-    "forcesense.sensorless.contact.localization",
-    "forcesense.sensorless.events.monitor",
-    "forcesense.sensorless.contact.tracking",
-    "forcesense.sensorless.touch",
-    "forcesense.sensorless.touch.strokes",
-    "forcesense.sensorless.touch.buttons",
-    "forcesense.sensorless.touch.recognition",
-    "forcesense.sensorless.contact.multicontact",
-    "forcesense.sensorless",
-    "forcesense.sensorless.replay",
-    "forcesense.viz",
-    "forcesense.viz.touch",
-    "forcesense.viz.touch_rrd",
-    "forcesense.viz.tactile",
-    "forcesense.learned.streaming",
-    "forcesense.learned.numpy_mlp",
-    "forcesense.learned.ensemble",
-    "forcesense.learned.train",
-    "forcesense.learned.export",
-    "forcesense.learned.estimator",
-    "forcesense.tactile",
-    "forcesense.tactile.taxel",
-    "forcesense.tactile.calibration",
-    "forcesense.tactile.array",
-    "forcesense.tactile.slip",
-    "forcesense.tactile.sim",
-    "forcesense.tactile.explore",
-    "forcesense.tactile.primitives",
-]
+import api_page  # tests/api_page.py
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "forcesense"
+
+
+def _all_modules() -> list[str]:
+    names = []
+    for path in sorted(SRC.rglob("*.py")):
+        parts = list(path.relative_to(SRC.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts.pop()
+        if parts[-1] == "__main__":
+            continue
+        names.append(".".join(parts))
+    return names
+
+
+MODULES = _all_modules()
+FACES = [face for face, _ in api_page.FACES]
 
 
 @pytest.mark.parametrize("name", MODULES)
 def test_every_name_in_all_exists(name):
     module = importlib.import_module(name)
-    assert module.__all__, f"{name} has an empty __all__"
-    for attr in module.__all__:
+    public = getattr(module, "__all__", None)
+    if public is None:
+        entry_point = name.startswith("forcesense.cli.")  # subcommands: register(), no API
+        assert entry_point or name.rsplit(".", 1)[-1].startswith("_"), (
+            f"{name} has no __all__: list its public names"
+        )
+        return
+    assert public or name in FACES, f"{name} has an empty __all__"
+    for attr in public:
         assert hasattr(module, attr), f"{name}.__all__ lists {attr!r}, which does not exist"
 
 
@@ -90,3 +50,15 @@ def test_py_typed_is_shipped():
     from importlib.resources import files
 
     assert files("forcesense").joinpath("py.typed").is_file()
+
+
+@pytest.mark.parametrize("face", FACES)
+def test_faces_export_what_users_need(face):
+    module = importlib.import_module(face)
+    assert module.__all__, f"{face} is a package face with nothing in __all__"
+
+
+def test_the_api_page_is_current():
+    assert api_page.PAGE.read_text(encoding="utf-8") == api_page.render(), (
+        "docs/api.md is out of date: run python tests/api_page.py"
+    )

@@ -11,8 +11,8 @@ from forcesense.recording import RecordingError
 from forcesense.spatial import make_transform, rpy_to_rotation
 from forcesense.tactile.array import (
     ArrayProcessor,
-    ContactTracker,
     TaxelArray,
+    TaxelContactTracker,
     process_frame,
 )
 
@@ -321,14 +321,14 @@ def test_point_components_match_csgraph():
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components
 
-    from forcesense.tactile.array import _components
+    from forcesense.tactile.array.segmentation import component_roots
 
     rng = np.random.default_rng(8)
     for _ in range(100):
         n = int(rng.integers(1, 80))
         m = int(rng.integers(0, 2 * n))
         ea, eb = rng.integers(0, n, (2, m))
-        roots = _components(n, ea, eb)
+        roots = component_roots(n, ea, eb)
         graph = csr_matrix((np.ones(m), (ea, eb)), shape=(n, n))
         _, labels = connected_components(graph, directed=False)
         assert len(np.unique(roots)) == len(np.unique(labels))
@@ -341,7 +341,7 @@ def test_point_components_match_csgraph():
 
 
 def test_tracker_moving_contact_keeps_id(grid32):
-    tracker = ContactTracker(ArrayProcessor(grid32, threshold=200.0))
+    tracker = TaxelContactTracker(ArrayProcessor(grid32, threshold=200.0))
     events_all = []
     for k in range(30):
         centre = [(-8 + 0.5 * k) * PITCH, (3 - 0.2 * k) * PITCH, 0.0]
@@ -361,7 +361,7 @@ def test_tracker_moving_contact_keeps_id(grid32):
 
 
 def test_tracker_two_contacts_onset_release_and_dropout(grid32):
-    tracker = ContactTracker(ArrayProcessor(grid32, threshold=200.0), release_frames=2)
+    tracker = TaxelContactTracker(ArrayProcessor(grid32, threshold=200.0), release_frames=2)
     a = lambda k: hertz(grid32, [(-8 + 0.3 * k) * PITCH, -8 * PITCH, 0], 3e-3, 4e4)  # noqa: E731
     b = lambda k: hertz(grid32, [(8 - 0.3 * k) * PITCH, 8 * PITCH, 0], 3e-3, 4e4)  # noqa: E731
     log = []
@@ -382,7 +382,7 @@ def test_tracker_two_contacts_onset_release_and_dropout(grid32):
 
 
 def test_tracker_time_order_and_state_unchanged(grid32):
-    tracker = ContactTracker(ArrayProcessor(grid32, threshold=200.0))
+    tracker = TaxelContactTracker(ArrayProcessor(grid32, threshold=200.0))
     p = hertz(grid32, [0, 0, 0], 3e-3, 4e4)
     tracker.update(1.0, p)
     for bad_t in (1.0, 0.5, float("nan")):
@@ -398,8 +398,8 @@ def test_tracker_run_batch_matches_stream(grid32):
     t = np.arange(6) * 0.01
     frames = np.array([hertz(grid32, [(k - 3) * PITCH, 0, 0], 3e-3, 4e4) for k in range(6)])
     frames[4] = 0.0
-    results, events = ContactTracker(ArrayProcessor(grid32)).run(t, frames)
-    stream = ContactTracker(ArrayProcessor(grid32))
+    results, events = TaxelContactTracker(ArrayProcessor(grid32)).run(t, frames)
+    stream = TaxelContactTracker(ArrayProcessor(grid32))
     stream_events = [e for k in range(6) for e in stream.update(t[k], frames[k])[1]]
     assert [(e.kind, e.id, e.t) for e in events] == [(e.kind, e.id, e.t) for e in stream_events]
     assert [(e.kind, e.id) for e in events] == [("onset", 0), ("release", 0), ("onset", 1)]
@@ -456,9 +456,17 @@ def test_bad_geometry_and_settings(grid32):
     with pytest.raises(GeometryError):
         ArrayProcessor(grid32, threshold=-1.0)
     with pytest.raises(InputError):
-        ContactTracker(ArrayProcessor(grid32), release_frames=0)
+        TaxelContactTracker(ArrayProcessor(grid32), release_frames=0)
     with pytest.raises(GeometryError):
-        ContactTracker(ArrayProcessor(grid32), max_jump=-1.0)
+        TaxelContactTracker(ArrayProcessor(grid32), max_jump=-1.0)
+
+
+def test_the_old_tracker_name_fails_naming_the_new_one():
+    """``ContactTracker`` was renamed ``TaxelContactTracker`` in 0.2.0 (for one release)."""
+    with pytest.raises(ImportError, match="renamed TaxelContactTracker"):
+        from forcesense.tactile import ContactTracker
+    with pytest.raises(ImportError, match="renamed TaxelContactTracker"):
+        from forcesense.tactile.array import ContactTracker  # noqa: F401
 
 
 # --- benchmark --------------------------------------------------------------------------------

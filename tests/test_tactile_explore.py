@@ -12,14 +12,13 @@ from forcesense.tactile.primitives import (
     CylinderFit,
     PlaneFit,
     SphereFit,
-    _cylinder_chart,
-    _sphere_rj,
     fit_best,
     fit_cylinder,
     fit_plane,
     fit_ransac,
     fit_sphere,
 )
+from forcesense.tactile.primitives.fits import _cylinder_chart, _sphere_rj
 
 NOISE = 2e-4  # [m], 0.2 mm per axis
 

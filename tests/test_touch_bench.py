@@ -31,12 +31,18 @@ def test_bench_touch_quick(tmp_path):
         assert 0.0 <= r["recognition"] <= 1.0 and 0.0 <= r["buttons"] <= 1.0
         assert r["ms_per_sample"]["median"] > 0 and r["rate_Hz"] > 0
     tr = out["tracking"]
-    # loose bounds on 2 strokes and 2 presses (targets: ≤ 1 cm, ≥ 90 %, ≥ 95 %)
-    assert tr["strokes_found"] >= 1 / 2
-    assert 0.0 < tr["rms_cm"]["median"] < 3.0
-    assert tr["recognition"] >= 1 / 2
-    assert tr["buttons"] >= 0.5
+    # 2 strokes and 2 presses, seeded (targets: ≤ 1 cm, ≥ 90 %, ≥ 95 %); measured: both
+    # strokes found and recognized, both presses read, no spurious event, 0.24 cm median RMS
+    # (0.37 cm the worse stroke)
+    assert tr["strokes_found"] == 1.0
+    assert 0.0 < tr["rms_cm"]["median"] < 1.0 and tr["rms_cm"]["max"] < 1.5
+    assert tr["recognition"] == 1.0
+    assert tr["buttons"] == 1.0 and tr["spurious_button_events"] == 0
+    assert out["pass"]["rms"] and out["pass"]["recognition"] and out["pass"]["buttons"]
     assert tr["ms_per_sample"]["median"] < 5.0  # loose for CI (target ≤ 0.5 ms)
+    # the same run's baseline (no tracking) is about 9× slower per sample: measured 0.72 ms
+    # against 6.7 ms
+    assert tr["ms_per_sample"]["median"] < 0.5 * out["baseline"]["ms_per_sample"]["median"]
     assert set(out["pass"]) == {"rms", "recognition", "buttons", "update"}
 
 

@@ -22,7 +22,7 @@ from forcesense.sensorless.contact.localization import ContactLocalizer, Surface
 from forcesense.sensorless.contact.wrench import ContactWrenchEstimator
 from forcesense.sensorless.estimation.inputs import JointTorqueInput
 from forcesense.sensorless.estimation.observer import MomentumObserver
-from forcesense.sensorless.events.collision import CollisionDetector, CollisionThresholds
+from forcesense.sensorless.events import CollisionDetector, CollisionThresholds
 from forcesense.sensorless.events.monitor import ContactMonitor
 from forcesense.sim import JointReference, SensorSuite, simulate
 from forcesense.sim.contacts import Push, ScriptedForce

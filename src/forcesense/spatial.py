@@ -36,6 +36,7 @@ __all__ = [
     "adjoint",
     "check_rotation",
     "check_transform",
+    "cross",
     "from_pin_force",
     "invert_transform",
     "make_transform",
@@ -68,6 +69,23 @@ def skew(v: ArrayLike) -> FloatArray:
         [np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)],
         -2,
     )
+
+
+def cross(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Cross products a × b over the last axis of (..., 3) arrays (broadcast against each other).
+
+    The kernel of the batched contact fits: the same products as ``np.cross`` written out per
+    component, cheaper on many small vectors. No NaN check (the callers' inputs are checked).
+
+    Raises:
+        ShapeError: a last axis that is not of length 3.
+    """
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape[-1:] != (3,) or b.shape[-1:] != (3,):
+        raise ShapeError(f"cross needs (..., 3) arrays, got {a.shape} and {b.shape}", field="a")
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def unskew(S: ArrayLike) -> FloatArray:

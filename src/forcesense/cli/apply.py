@@ -19,10 +19,11 @@ from forcesense.cli.common import (
     tool_pose,
 )
 from forcesense.errors import InputError
-from forcesense.ftsensor import atical
-from forcesense.ftsensor.calibration import Calibration, load_calibration
+from forcesense.ftsensor import Calibration, atical, load_calibration
 from forcesense.io.table import read_table, select_columns, write_table
 from forcesense.spatial import transform_wrench, wrench_adjoint
+
+__all__ = ["register", "run_apply"]
 
 
 def register(sub: Any) -> None:

@@ -9,6 +9,8 @@ from typing import Any
 from forcesense.cli.common import add_json, add_tool_options, emit, text_table, tool_pose
 from forcesense.ftsensor import atical
 
+__all__ = ["register", "run_atical"]
+
 
 def register(sub: Any) -> None:
     """Register the subcommand on the ``forcesense`` parser."""

@@ -8,8 +8,10 @@ from typing import Any
 
 from forcesense.cli.common import add_json, emit, gauge_columns, names, numbers, wrench_columns
 from forcesense.errors import InputError
-from forcesense.ftsensor.calibration import choose_model, fit_calibration, save_calibration
+from forcesense.ftsensor import choose_model, fit_calibration, save_calibration
 from forcesense.io.table import read_table, select_columns
+
+__all__ = ["register", "run_calibrate"]
 
 
 def register(sub: Any) -> None:

@@ -13,6 +13,8 @@ from forcesense.cli.common import add_json, emit
 from forcesense.errors import InputError
 from forcesense.recording import Recording
 
+__all__ = ["DATASETS", "OUTPUTS", "register", "run_estimate"]
+
 OUTPUTS = (".csv", ".npz", ".bag", ".mcap", ".db3")  # -o formats (the last three: ROS bags)
 DATASETS = {"panda_cognetti": "load_panda_cognetti"}  # --map names of io.realdata readers
 
@@ -119,7 +121,7 @@ def _load(path: Path, mapping: str | None, robot_name: str | None) -> Recording:
         robot = None if robot_name is None else load_robot(robot_name, load_meshes=False)
         return read_bag(path, mapping, robot=robot)
     if mapping is not None:
-        from forcesense.io.logs.load import load_recording
+        from forcesense.io import read_log as load_recording
 
         return load_recording(path, mapping, robot=robot_name, metadata={"name": path.stem})
     if path.is_dir() or path.suffix != ".npz":
@@ -220,7 +222,7 @@ def run_estimate(args: argparse.Namespace) -> int:
                 progress=None if quiet else _progress(path.name),
                 name=path.stem,
             )
-            learned = None if args.learned is None else _learned(args, rec, robot_name)
+            learned = None if args.learned is None else _learned(args, rec, robot_name, robot)
             if args.output is not None:
                 _write(args.output, rec, log, None if learned is None else learned[1])
             out = summary.as_dict()
@@ -274,50 +276,73 @@ def _visuals(args: argparse.Namespace, rec: Recording, robot_name: str, log: Any
     return out
 
 
-def _learned(args: argparse.Namespace, rec: Recording, robot_name: str
+def _learned(args: argparse.Namespace, rec: Recording, robot_name: str, robot: Any
              ) -> tuple[dict[str, Any], dict[str, Any]]:  # fmt: skip
     """Run the --learned estimator over ``rec``.
 
-    Returns the summary and the output columns (NaN before the feature history is full).
+    A τ_ext estimator runs as the :class:`~forcesense.learned.LearnedTorqueEstimator` (the one
+    estimator interface; a hybrid one corrects the observer it was trained with,
+    :func:`~forcesense.learned.model_based_observer`); a wrench estimator through
+    ``LearnedEstimator.estimate``. Returns the summary and the output columns (NaN before the
+    feature history is full).
     """
-    from forcesense.cli.learn import _base
-    from forcesense.learned.estimator import LearnedEstimator
+    from forcesense.learned import (
+        LearnedEstimator,
+        LearnedTorqueEstimator,
+        model_based_observer,
+        model_based_tau_ext,
+    )
 
     est = LearnedEstimator.load(args.learned, robot=robot_name)
     if args.learned_fallback and not est.hybrid:
         raise InputError("--learned-fallback is for hybrid estimators; this one is pure",
                          field="--learned-fallback")  # fmt: skip
-    base = _base([rec], est.target)[0] if est.hybrid else None
-    kw: dict[str, Any] = {"base": base}
-    if "tau_model" in est.spec.signals:
-        kw["tau_model"] = base if base is not None else _base([rec], "tau_ext")[0]
-    out = est.estimate(rec, on_ood="base" if args.learned_fallback else "keep", **kw)
-    if out.index is None:  # pragma: no cover - estimate() always sets it
-        raise InputError("the learned estimate has no sample index", field="--learned")
+    on_ood = "base" if args.learned_fallback else "keep"
+    uses_base = est.hybrid or "tau_model" in est.spec.signals
     n, names = len(rec), list(est.target_names)
+    base = None
+    if est.target == "tau_ext":
+        tau_est = LearnedTorqueEstimator(
+            est, base=model_based_observer(robot) if uses_base else None, on_ood=on_ood)
+        series = tau_est.run(rec)
+        rows = np.flatnonzero(tau_est.history_full(rec.t))
+        values, stds = np.asarray(series.tau_ext)[rows], series.std
+        stds = np.full((n, len(names)), np.nan) if stds is None else np.asarray(stds)
+        stds = stds[rows]
+        ood = np.zeros(n, dtype=bool) if series.ood is None else np.asarray(series.ood)
+        ood = ood[rows]
+        fallback = ood if on_ood == "base" else np.zeros(len(rows), dtype=bool)
+        if est.hybrid and tau_est.base is not None:  # the observer alone, for comparison
+            base = np.asarray(tau_est.base.run(rec).tau_ext)
+    else:  # a wrench: the estimator's own target, not a TorqueEstimator
+        tau_model = model_based_tau_ext(robot, [rec])[0] if uses_base else None
+        out = est.estimate(rec, tau_model=tau_model, on_ood=on_ood)
+        rows = np.asarray(out.index)
+        values, stds, ood = out.value, out.std, np.asarray(out.ood)
+        fallback = np.zeros(len(rows), dtype=bool) if out.fallback is None else out.fallback
     value, std = np.full((n, len(names)), np.nan), np.full((n, len(names)), np.nan)
-    ood = np.full(n, np.nan)
-    value[out.index], std[out.index], ood[out.index] = out.value, out.std, out.ood
+    ood_col = np.full(n, np.nan)
+    value[rows], std[rows], ood_col[rows] = values, stds, ood
     cols: dict[str, Any] = {}
     for j, name in enumerate(names):
         cols[f"learned_{name}"], cols[f"learned_std_{name}"] = value[:, j], std[:, j]
-    cols["learned_ood"] = ood
+    cols["learned_ood"] = ood_col
     truth = None
     if est.target == "tau_ext" and rec.tau_ext is not None:
-        truth = np.asarray(rec.tau_ext)[out.index]
+        truth = np.asarray(rec.reordered(est.spec.joint_names).tau_ext)[rows]
     elif est.target == "wrench" and rec.wrench is not None and rec.ft_frame == est.frame:
-        truth = np.asarray(rec.wrench)[out.index]
+        truth = np.asarray(rec.wrench)[rows]
     summary: dict[str, Any] = {
         "file": str(args.learned), "target": est.target, "hybrid": est.hybrid,
-        "outputs": names, "rows": len(out.index),
-        "rms": np.sqrt(np.mean(out.value**2, axis=0)).tolist(),
-        "rmse": None if truth is None else np.sqrt(np.mean((out.value - truth) ** 2,
+        "outputs": names, "rows": len(rows),
+        "rms": np.sqrt(np.mean(values**2, axis=0)).tolist(),
+        "rmse": None if truth is None else np.sqrt(np.mean((values - truth) ** 2,
                                                            axis=0)).tolist(),
-        "ood_share": float(np.mean(out.ood)),
-        "fallback_share": float(np.mean(out.fallback)) if out.fallback is not None else 0.0,
+        "ood_share": float(np.mean(ood)),
+        "fallback_share": float(np.mean(fallback)),
     }  # fmt: skip
     if base is not None and truth is not None:
-        summary["model_based_rmse"] = np.sqrt(np.mean((base[out.index] - truth) ** 2,
+        summary["model_based_rmse"] = np.sqrt(np.mean((base[rows] - truth) ** 2,
                                                       axis=0)).tolist()  # fmt: skip
     return summary, cols
 

@@ -6,6 +6,8 @@ from typing import Any
 
 from forcesense.cli import apply, atical, calibrate, ftsensor_sim, payload
 
+__all__ = ["register"]
+
 
 def register(sub: Any) -> None:
     """Register the F/T sensor subcommands on the ``forcesense`` parser."""

@@ -10,9 +10,16 @@ import numpy as np
 
 from forcesense.cli.common import add_json, emit
 from forcesense.errors import InputError
-from forcesense.ftsensor.loadset import random_loads, simulate_loadset
-from forcesense.ftsensor.structures import CrossBeamSensor, ForceSensor3, StewartSensor
+from forcesense.ftsensor import (
+    CrossBeamSensor,
+    ForceSensor3,
+    StewartSensor,
+    random_loads,
+    simulate_loadset,
+)
 from forcesense.io.table import write_table
+
+__all__ = ["SENSORS", "register", "run_sim"]
 
 SENSORS = {
     "crossbeam": CrossBeamSensor.default,

@@ -19,6 +19,8 @@ from forcesense._atomic import atomic_write_text
 from forcesense.cli.common import add_json, emit, names, numbers
 from forcesense.errors import InputError
 
+__all__ = ["register", "run_evaluate", "run_generate", "run_train"]
+
 _MANIFEST = "dataset.json"
 
 

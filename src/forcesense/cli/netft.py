@@ -11,8 +11,16 @@ import numpy as np
 
 from forcesense.cli.common import add_json, emit, numbers
 from forcesense.errors import InputError
-from forcesense.ftsensor.netft import RDT_PORT, NetFTClient, SimBox, SimulatedSensor
-from forcesense.ftsensor.structures import CrossBeamSensor, StewartSensor
+from forcesense.ftsensor import (
+    CrossBeamSensor,
+    NetFTClient,
+    SimBox,
+    SimulatedSensor,
+    StewartSensor,
+)
+from forcesense.ftsensor.netft import RDT_PORT
+
+__all__ = ["AXES", "SENSORS", "STAT_KEYS", "register", "run_sim", "run_stream"]
 
 SENSORS = {"crossbeam": CrossBeamSensor.default, "stewart": StewartSensor.default}
 AXES = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")

@@ -11,8 +11,10 @@ import numpy as np
 
 from forcesense._atomic import atomic_write_text
 from forcesense.cli.common import add_json, emit, names, numbers, wrench_columns
-from forcesense.ftsensor.payload_fit import identify_payload
+from forcesense.ftsensor import identify_payload
 from forcesense.io.table import read_table, select_columns
+
+__all__ = ["register", "run_payload"]
 
 
 def register(sub: Any) -> None:

@@ -26,12 +26,12 @@ from forcesense.robot import identify_drive, load_robot
 from forcesense.robot.model import RobotModel
 from forcesense.sensorless.contact.localization import ContactLocalizer, SurfaceSampling
 from forcesense.sensorless.contact.wrench import ContactWrenchEstimator
-from forcesense.sensorless.estimation.estimator import ExternalTorqueSeries
+from forcesense.sensorless.estimation import ExternalTorqueSeries
 from forcesense.sensorless.estimation.filters import LowPass
 from forcesense.sensorless.estimation.inputs import JointTorqueInput, KnownPayload
 from forcesense.sensorless.estimation.observer import MomentumObserver
 from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, samples_of
-from forcesense.sensorless.events.collision import (
+from forcesense.sensorless.events import (
     CollisionDetector,
     CollisionEvent,
     calibrate_thresholds,

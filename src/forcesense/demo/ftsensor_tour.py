@@ -16,9 +16,18 @@ from pathlib import Path
 
 import numpy as np
 
-from forcesense.ftsensor.calibration import evaluate, fit_calibration, save_calibration
-from forcesense.ftsensor.loadset import random_loads, simulate_loadset
-from forcesense.ftsensor.structures import CrossBeamSensor, ElasticStructure, StewartSensor
+from forcesense.ftsensor import (
+    CrossBeamSensor,
+    ElasticStructure,
+    StewartSensor,
+    evaluate,
+    fit_calibration,
+    random_loads,
+    save_calibration,
+    simulate_loadset,
+)
+
+__all__ = ["main", "plot", "tour"]
 
 
 def tour(name: str, structure: ElasticStructure, rng: np.random.Generator, out: Path) -> dict:

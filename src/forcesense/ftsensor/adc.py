@@ -21,7 +21,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from forcesense._validate import FloatArray, as_float_array, gaussian_noise, positive
 from forcesense.errors import GeometryError, InputError
-from forcesense.ftsensor.bridge import StrainGauge, WheatstoneBridge, _finite, _with_temperature
+from forcesense.ftsensor.bridge import StrainGauge, WheatstoneBridge
+from forcesense.ftsensor.validation import broadcast_with_temperature, finite_number
 
 __all__ = ["Adc", "Amplifier", "ChainReading", "SignalChain"]
 
@@ -42,7 +43,7 @@ class Amplifier:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gain", positive(self.gain, "gain", unit="V/V"))
-        object.__setattr__(self, "offset", _finite(self.offset, "offset", "V"))
+        object.__setattr__(self, "offset", finite_number(self.offset, "offset", "V"))
         rms = positive(self.noise_rms, "noise_rms", allow_zero=True, unit="V")
         object.__setattr__(self, "noise_rms", rms)
 
@@ -96,7 +97,7 @@ class Adc:
         if not 2 <= int(self.bits) <= 32:
             raise InputError(f"bits must be an integer in 2..32, got {self.bits}", field="bits")
         object.__setattr__(self, "bits", int(self.bits))
-        lo, hi = _finite(self.v_min, "v_min", "V"), _finite(self.v_max, "v_max", "V")
+        lo, hi = finite_number(self.v_min, "v_min", "V"), finite_number(self.v_max, "v_max", "V")
         if hi <= lo:
             raise GeometryError(
                 f"v_max must exceed v_min [V], got v_min={lo}, v_max={hi}; "
@@ -252,7 +253,7 @@ class SignalChain:
         Raises:
             InputError: noise is configured but ``rng`` is not a numpy Generator.
         """
-        eps, dt = _with_temperature(strain, "strain", delta_temperature)
+        eps, dt = broadcast_with_temperature(strain, "strain", delta_temperature)
         eps = eps + gaussian_noise(rng, self.strain_noise_rms, eps.shape, "strain_noise_rms")
         volts = self.amplifier.amplify(self.bridge.output(eps, dt), rng)
         return ChainReading(*self.adc.to_counts(volts))

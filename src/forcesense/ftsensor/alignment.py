@@ -22,26 +22,21 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation
 
-from forcesense._validate import FloatArray, as_float_array, positive
+from forcesense._validate import FloatArray, as_float_array, positive, readonly
 from forcesense.errors import InputError, ObservabilityError, ShapeError
+from forcesense.ftsensor.axis_signs import SignReport, check_axis_signs
+from forcesense.ftsensor.describe import describe_direction
+from forcesense.ftsensor.wrench_pairs import (
+    AXIS_NAMES,
+    EXCITATION_SNR,
+    check_wrench_pairs,
+    procrustes,
+    rotation_angle,
+)
 from forcesense.spatial import make_transform, shift_wrench, skew, transform_wrench
 
-__all__ = ["AlignmentResult", "SignReport", "check_axis_signs", "estimate_alignment"]
-from forcesense.ftsensor.axis_signs import (
-    _AXES,
-    _SNR,
-    SignReport,
-    _angle,
-    _describe,
-    _inputs,
-    _nominal,
-    _procrustes,
-    _ro,
-    _sign_report,
-    check_axis_signs,
-)
+__all__ = ["AlignmentResult", "estimate_alignment"]
 
 _MAX_ITER = 50
 
@@ -91,12 +86,12 @@ class AlignmentResult:
 
     def _std(self, prefix: str) -> FloatArray | None:
         idx = [i for i, n in enumerate(self.parameter_names) if n.startswith(prefix)]
-        return _ro(np.sqrt(np.diag(self.covariance)[idx])) if idx else None
+        return readonly(np.sqrt(np.diag(self.covariance)[idx])) if idx else None
 
     @property
     def rotation_std(self) -> FloatArray:
         """(3,) standard deviation of the rotation error about the reference axes [rad]."""
-        return _ro(np.sqrt(np.diag(self.rotation_cov)))
+        return readonly(np.sqrt(np.diag(self.rotation_cov)))
 
     @property
     def translation_std(self) -> FloatArray | None:
@@ -111,14 +106,14 @@ class AlignmentResult:
     @property
     def angle(self) -> float:
         """Rotation angle of ``R_ref_sensor`` from the identity [rad], in [0, π]."""
-        return _angle(self.R_ref_sensor)
+        return rotation_angle(self.R_ref_sensor)
 
     @property
     def rpy(self) -> FloatArray:
         """(3,) roll, pitch, yaw [rad] with R = Rz(yaw)·Ry(pitch)·Rx(roll) (URDF)."""
         R = self.R_ref_sensor
         pitch = np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0]))
-        return _ro([np.arctan2(R[2, 1], R[2, 2]), pitch, np.arctan2(R[1, 0], R[0, 0])])
+        return readonly([np.arctan2(R[2, 1], R[2, 2]), pitch, np.arctan2(R[1, 0], R[0, 0])])
 
     def apply(self, wrench_in_sensor: ArrayLike) -> FloatArray:
         """Map sensor readings (N, k) or (k,) to the reference frame, the bias removed."""
@@ -153,7 +148,7 @@ class _Problem:
     def names(self) -> tuple[str, ...]:
         k = 3 if self.ts is None else 6
         out = ["rotation_x", "rotation_y", "rotation_z"] + ["p_x", "p_y", "p_z"] * self.est_p
-        return tuple(out + [f"bias_{n}" for n in _AXES[:k]] * self.est_b)
+        return tuple(out + [f"bias_{n}" for n in AXIS_NAMES[:k]] * self.est_b)
 
     def mean(self, x: FloatArray) -> FloatArray:
         """Weighted mean of x when a bias is fitted (data are centred then), else zero."""
@@ -197,6 +192,8 @@ def _whiten(pb: _Problem, st: _State, M: FloatArray) -> tuple[FloatArray, FloatA
 
 
 def _update(pb: _Problem, st: _State, step: FloatArray) -> _State:
+    from scipy.spatial.transform import Rotation  # scipy.spatial loads only when needed
+
     R, p, bf, bt = st
     R = Rotation.from_rotvec(step[:3]).as_matrix() @ R
     i = 6 if pb.est_p else 3
@@ -243,7 +240,7 @@ def _gls_metric(cov: FloatArray, full: bool) -> FloatArray | None:
 def _snr2(a: FloatArray, b: FloatArray, w: FloatArray) -> FloatArray:
     """Second moment of the vectors a over the variance of the residual of b ≈ Q·a [-]."""
     aw, bw = a * np.sqrt(w)[:, None], b * np.sqrt(w)[:, None]
-    Q, _ = _procrustes(aw, bw, proper=False)
+    Q, _ = procrustes(aw, bw, proper=False)
     var = ((bw - aw @ Q.T) ** 2).sum() / (3 * w.sum())
     moment = aw.T @ aw / w.sum()
     return moment / max(var, 1e-18 * np.trace(moment), 1e-300)
@@ -263,23 +260,23 @@ def _check_observable(pb: _Problem, p: FloatArray) -> None:
     snr = np.sqrt(np.clip(lam[::-1], 0.0, None))
     what = "forces and torques" if use_t else "forces"
     centring = " after removing their mean (estimate_bias=True)" if pb.est_b else ""
-    if snr[0] <= _SNR:
+    if snr[0] <= EXCITATION_SNR:
         raise ObservabilityError(
             f"the {what} in wrench_in_sensor are all (nearly) zero{centring}: their spread is "
             f"{snr[0]:.2f}× the fit residual, so the rotation is unobservable; record loads "
             "of several directions",
             unobservable=["rotation"],
         )
-    if snr[1] <= _SNR:
+    if snr[1] <= EXCITATION_SNR:
         d = vec[:, -1]
-        unobs = [f"rotation about {_describe(d, 'sensor')}"]
+        unobs = [f"rotation about {describe_direction(d, 'sensor')}"]
         if pb.est_p:
-            Q = _procrustes(pb.fs * np.sqrt(pb.w)[:, None], pb.fr * np.sqrt(pb.w)[:, None], True)
-            unobs.append(f"translation along {_describe(Q[0] @ d, 'reference')}")
+            Q = procrustes(pb.fs * np.sqrt(pb.w)[:, None], pb.fr * np.sqrt(pb.w)[:, None], True)
+            unobs.append(f"translation along {describe_direction(Q[0] @ d, 'reference')}")
         need = "three values not on one line" if pb.est_b else "two non-parallel directions"
         raise ObservabilityError(
             f"the {what} in wrench_in_sensor all point along (nearly) one direction{centring}, "
-            f"{_describe(d, 'sensor')}: the spread across it is {snr[1]:.2f}× the fit "
+            f"{describe_direction(d, 'sensor')}: the spread across it is {snr[1]:.2f}× the fit "
             f"residual. Unobservable: {'; '.join(unobs)}. Record loads in at least {need} "
             "(for example a weight held in several orientations)",
             unobservable=unobs,
@@ -369,7 +366,7 @@ def estimate_alignment(
         InputError: translation requested from forces only, or bad weights.
         ObservabilityError: too few samples, or forces (and torques) along one direction only.
     """
-    ws, wr, w = _inputs(wrench_in_sensor, wrench_in_ref, weights)
+    ws, wr, w = check_wrench_pairs(wrench_in_sensor, wrench_in_ref, weights)
     k = ws.shape[1]
     if estimate_translation and k == 3:
         raise InputError(
@@ -397,7 +394,7 @@ def estimate_alignment(
         L = float(ratio) if np.isfinite(ratio) and ratio > 0 else 1.0
     _check_observable(pb, p0)
     sw = np.sqrt(w)[:, None]
-    R, s = _procrustes(pb.centred(pb.fs) * sw, pb.centred(pb.fr) * sw, proper=True)
+    R, s = procrustes(pb.centred(pb.fs) * sw, pb.centred(pb.fr) * sw, proper=True)
     bf = pb.mean(pb.fs) - R.T @ pb.mean(pb.fr)
     st, M, inflation = _fit(pb, (R, p0, bf, np.zeros(3)), L, torque_scale is not None)
     cov = _covariance(pb, st, M, inflation)
@@ -406,19 +403,19 @@ def estimate_alignment(
     T = make_transform(R, p)
     res = wr - _apply(T, bias, ws)
     return AlignmentResult(
-        R_ref_sensor=_ro(R),
-        p_ref_sensor=_ro(p) if k == 6 or p_ref_sensor is not None else None,
-        T_ref_sensor=_ro(T),
-        bias=None if bias is None else _ro(bias),
-        residual_rms=_ro(np.sqrt((w @ res**2) / w.sum())),
-        residuals=_ro(res),
-        rotation_cov=_ro(cov[:3, :3]),
-        covariance=_ro(cov),
+        R_ref_sensor=readonly(R, copy=True),
+        p_ref_sensor=readonly(p, copy=True) if k == 6 or p_ref_sensor is not None else None,
+        T_ref_sensor=readonly(T, copy=True),
+        bias=None if bias is None else readonly(bias, copy=True),
+        residual_rms=readonly(np.sqrt((w @ res**2) / w.sum())),
+        residuals=readonly(res, copy=True),
+        rotation_cov=readonly(cov[:3, :3], copy=True),
+        covariance=readonly(cov, copy=True),
         parameter_names=pb.names,
-        force_singular_values=_ro(s),
-        residual_cov=_ro(_residual_cov(pb, st)),
+        force_singular_values=readonly(s, copy=True),
+        residual_cov=readonly(_residual_cov(pb, st)),
         n_samples=n_eff,
-        sign_report=_sign_report(
-            ws, shift_wrench(wr, p) if k == 6 else wr, _nominal(nominal_R), 0.5
+        sign_report=check_axis_signs(
+            ws, shift_wrench(wr, p) if k == 6 else wr, nominal_R=nominal_R, threshold=0.5
         ),
     )

@@ -13,77 +13,18 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation
 
-from forcesense._validate import FloatArray, as_float_array, same_length
-from forcesense.errors import InputError, ShapeError
-from forcesense.spatial import check_rotation
+from forcesense._validate import FloatArray, readonly
+from forcesense.errors import InputError
+from forcesense.ftsensor.wrench_pairs import (
+    AXIS_NAMES,
+    check_wrench_pairs,
+    nominal_rotation,
+    procrustes,
+    rotation_angle,
+)
 
 __all__ = ["SignReport", "check_axis_signs"]
-
-_AXES = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
-_SNR = 3.0  # a direction counts as excited when its spread exceeds this × the fit residual
-
-
-def _ro(a: ArrayLike) -> FloatArray:
-    out = np.array(a, dtype=float)
-    out.setflags(write=False)
-    return out
-
-
-def _angle(R: FloatArray) -> float:
-    return float(np.linalg.norm(Rotation.from_matrix(R).as_rotvec()))
-
-
-def _procrustes(a: FloatArray, b: FloatArray, proper: bool) -> tuple[FloatArray, FloatArray]:
-    """Return (Q, s): Q minimizes Σ‖b_i − Q a_i‖² (a rotation if ``proper``), s of Σ a bᵀ."""
-    u, s, vt = np.linalg.svd(a.T @ b)
-    d = np.ones(3)
-    if proper and np.linalg.det(vt.T @ u.T) < 0:
-        d[2] = -1.0
-    return (vt.T * d) @ u.T, s
-
-
-def _describe(v: FloatArray, frame: str) -> str:
-    i = int(np.argmax(np.abs(v)))
-    v = v if v[i] > 0 else -v
-    text = "[" + ", ".join(f"{x:+.3f}" for x in v) + f"] in the {frame} frame"
-    return text + (f" (the {frame}'s {'xyz'[i]} axis)" if v[i] > 0.995 else "")
-
-
-def _inputs(
-    wrench_in_sensor: ArrayLike, wrench_in_ref: ArrayLike, weights: ArrayLike | None = None
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    ws = as_float_array(wrench_in_sensor, "wrench_in_sensor", ndim=2)
-    wr = as_float_array(wrench_in_ref, "wrench_in_ref", ndim=2)
-    for name, arr in (("wrench_in_sensor", ws), ("wrench_in_ref", wr)):
-        if arr.shape[1] not in (3, 6):
-            raise ShapeError(
-                f"{name} must have shape (N, 6) as [Fx Fy Fz Mx My Mz] or (N, 3) forces only, "
-                f"got {arr.shape}",
-                field=name,
-            )
-    if ws.shape[1] != wr.shape[1]:
-        raise ShapeError(
-            f"wrench_in_sensor has {ws.shape[1]} columns but wrench_in_ref has {wr.shape[1]}; "
-            "give both as full wrenches (N, 6) or both as forces (N, 3)",
-            field="wrench_in_ref",
-        )
-    same_length(ws, "wrench_in_sensor", wr, "wrench_in_ref")
-    if weights is None:
-        return ws, wr, np.ones(len(ws))
-    w = as_float_array(weights, "weights", shape=(len(ws),))
-    if np.any(w < 0) or not np.any(w > 0):
-        raise InputError("weights must be non-negative with at least one > 0", field="weights")
-    return ws, wr, w
-
-
-def _nominal(nominal_R: ArrayLike | None) -> FloatArray:
-    R0 = np.eye(3) if nominal_R is None else check_rotation(nominal_R, "nominal_R")
-    if R0.shape != (3, 3):
-        raise ShapeError(f"nominal_R must have shape (3, 3), got {R0.shape}", field="nominal_R")
-    return R0
-
 
 # ------------------------------------------------------------------------------- sign check
 
@@ -137,7 +78,7 @@ def _correlations(a: FloatArray, b: FloatArray) -> FloatArray:
 def _reflection(a: FloatArray, b: FloatArray) -> tuple[bool, bool, FloatArray]:
     """Return (testable, is_reflection, Q) from the unconstrained fit of centred vectors."""
     a, b = a - a.mean(axis=0), b - b.mean(axis=0)
-    Q, s = _procrustes(a, b, proper=False)
+    Q, s = procrustes(a, b, proper=False)
     var = max(float((a**2).sum() + (b**2).sum() - 2 * s.sum()), 0.0) / max(3 * len(a) - 9, 1)
     testable = bool(s[0] > 0 and 4 * s[2] > max(16 * var, 1e-9 * s[0]))  # 4·s₃ = ΔSSR
     return testable, testable and bool(np.linalg.det(Q) < 0), Q
@@ -145,7 +86,7 @@ def _reflection(a: FloatArray, b: FloatArray) -> tuple[bool, bool, FloatArray]:
 
 def _sign_report(ws: FloatArray, wr: FloatArray, R0: FloatArray, threshold: float) -> SignReport:
     k = ws.shape[1]
-    names = _AXES[:k]
+    names = AXIS_NAMES[:k]
     corr = _correlations(ws, np.hstack([wr[:, j : j + 3] @ R0 for j in range(0, k, 3)]))
     flipped = tuple(n for n, c in zip(names, corr, strict=True) if c < -threshold)
     testable, reflection, Q = _reflection(ws[:, :3], wr[:, :3])
@@ -156,7 +97,7 @@ def _sign_report(ws: FloatArray, wr: FloatArray, R0: FloatArray, threshold: floa
         cands: dict[tuple[str, ...], FloatArray] = {names[:3]: -np.eye(3)}
         for i in range(3):
             cands[(names[i],)] = np.diag(np.where(np.arange(3) == i, -1.0, 1.0))
-        angles = {c: _angle(R0.T @ Q @ D) for c, D in cands.items()}
+        angles = {c: rotation_angle(R0.T @ Q @ D) for c, D in cands.items()}
         reflected = min(angles, key=lambda c: angles[c])
         parts.append(
             "the best orthogonal fit of the forces is a reflection (det −1), which no rotation "
@@ -203,9 +144,9 @@ def _sign_report(ws: FloatArray, wr: FloatArray, R0: FloatArray, threshold: floa
     if not (flipped or reflection or t_reflection):
         parts.insert(0, "no axis looks reversed relative to nominal_R")
     t_flag = t_reflection if t_testable else None
-    return SignReport(
-        names, _ro(corr), flipped, reflection, testable, reflected, t_flag, "; ".join(parts)
-    )
+    corr_ro = readonly(corr, copy=True)
+    message = "; ".join(parts)
+    return SignReport(names, corr_ro, flipped, reflection, testable, reflected, t_flag, message)
 
 
 def check_axis_signs(
@@ -228,8 +169,8 @@ def check_axis_signs(
     Returns:
         A :class:`SignReport`. Correlations are centred, so a constant bias does not matter.
     """
-    ws, wr, _ = _inputs(wrench_in_sensor, wrench_in_ref)
-    R0 = _nominal(nominal_R)
+    ws, wr, _ = check_wrench_pairs(wrench_in_sensor, wrench_in_ref)
+    R0 = nominal_rotation(nominal_R)
     if not 0.0 < threshold < 1.0:
         raise InputError(f"threshold must lie in (0, 1), got {threshold}", field="threshold")
     return _sign_report(ws, wr, R0, threshold)

@@ -45,43 +45,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from forcesense._validate import FloatArray, as_float_array, positive
-from forcesense.errors import GeometryError, InputError, ShapeError
+from forcesense.errors import InputError
+from forcesense.ftsensor.validation import broadcast_with_temperature, finite_number
 
 __all__ = ["StrainGauge", "WheatstoneBridge"]
 
 _ACTIVE_ARMS = {"quarter": 1, "half": 2, "full": 4}
 # Largest |Vout/Vex| a bridge can produce with positive resistances.
 _MAX_RATIO = {"quarter": 0.5, "half": 0.5, "full": 1.0}
-
-
-def _finite(value: float, name: str, unit: str) -> float:
-    """Return ``value`` as a finite float, or raise GeometryError naming ``name``."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise GeometryError(
-            f"{name} [{unit}] must be a number, got {value!r}", field=name
-        ) from None
-    if not np.isfinite(v):
-        raise GeometryError(f"{name} [{unit}] must be finite, got {v}", field=name)
-    return v
-
-
-def _with_temperature(
-    value: ArrayLike, name: str, delta_temperature: ArrayLike
-) -> tuple[FloatArray, FloatArray]:
-    """Return ``value`` and ``delta_temperature`` [K] as float arrays broadcast to one shape."""
-    arr = as_float_array(value, name)
-    dt = as_float_array(delta_temperature, "delta_temperature")
-    try:
-        shape = np.broadcast_shapes(arr.shape, dt.shape)
-    except ValueError:
-        raise ShapeError(
-            f"delta_temperature has shape {dt.shape}, which does not broadcast with {name}'s "
-            f"shape {arr.shape}; give a scalar or an array of {name}'s shape",
-            field="delta_temperature",
-        ) from None
-    return np.broadcast_to(arr, shape), np.broadcast_to(dt, shape)
 
 
 def _check_resistance(rel: FloatArray, what: str) -> None:
@@ -114,11 +85,11 @@ class StrainGauge:
     def __post_init__(self) -> None:
         object.__setattr__(self, "gauge_factor", positive(self.gauge_factor, "gauge_factor"))
         object.__setattr__(self, "resistance", positive(self.resistance, "resistance", unit="Ω"))
-        object.__setattr__(self, "tcr", _finite(self.tcr, "tcr", "1/K"))
+        object.__setattr__(self, "tcr", finite_number(self.tcr, "tcr", "1/K"))
         object.__setattr__(
             self,
             "apparent_strain_per_kelvin",
-            _finite(self.apparent_strain_per_kelvin, "apparent_strain_per_kelvin", "1/K"),
+            finite_number(self.apparent_strain_per_kelvin, "apparent_strain_per_kelvin", "1/K"),
         )
 
     def thermal_relative_change(self, delta_temperature: ArrayLike) -> FloatArray:
@@ -139,7 +110,7 @@ class StrainGauge:
             strain: strain ε along the gauge's grid [-], any shape.
             delta_temperature: temperature change [K], broadcasting with strain.
         """
-        eps, dt = _with_temperature(strain, "strain", delta_temperature)
+        eps, dt = broadcast_with_temperature(strain, "strain", delta_temperature)
         return self.gauge_factor * eps + self.thermal_relative_change(dt)
 
     def resistance_at(self, strain: ArrayLike, delta_temperature: ArrayLike = 0.0) -> FloatArray:
@@ -193,7 +164,7 @@ class WheatstoneBridge:
         return self.excitation * self.gauge.gauge_factor * (self.active_arms / 4)
 
     def _x_t(self, strain: ArrayLike, delta_temperature: ArrayLike) -> tuple[FloatArray, ...]:
-        eps, dt = _with_temperature(strain, "strain", delta_temperature)
+        eps, dt = broadcast_with_temperature(strain, "strain", delta_temperature)
         t = self.gauge.thermal_relative_change(dt)
         return self.gauge.gauge_factor * eps, t
 
@@ -266,7 +237,7 @@ class WheatstoneBridge:
             InputError: |Vout| is beyond what the bridge can produce (Vex/2 for quarter and half,
                 Vex for full), or ΔT makes a gauge resistance non-positive.
         """
-        v, dt = _with_temperature(volts, "volts", delta_temperature)
+        v, dt = broadcast_with_temperature(volts, "volts", delta_temperature)
         v = v / self.excitation
         t = self.gauge.thermal_relative_change(dt)
         _check_resistance(t, "delta_temperature")

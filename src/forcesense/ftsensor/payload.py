@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError, ShapeError
 from forcesense.ftsensor.calibration.insitu import STANDARD_GRAVITY
+from forcesense.ftsensor.validation import motion_arrays
 from forcesense.spatial import check_rotation, quaternion_to_rotation, skew
 
 __all__ = [
@@ -216,7 +217,7 @@ def tool_wrench(
         angular_acceleration: (N, 3) sensor angular acceleration, sensor frame [rad/s²].
     """
     R = orientations_to_rotations(R_world_sensor, "R_world_sensor")
-    dyn = _dynamics(len(R), acceleration, angular_velocity, angular_acceleration)
+    dyn = motion_arrays(len(R), acceleration, angular_velocity, angular_acceleration)
     Y = payload_regressor(gravity_in_sensor(R, gravity_in_world), *dyn)
     return Y @ payload.parameters()
 
@@ -243,11 +244,3 @@ def compensate(
         )
     out = w2 - payload.bias - tool
     return out[0] if w.ndim == 1 else out
-
-
-def _dynamics(n: int, *arrays: ArrayLike | None) -> list[FloatArray | None]:
-    names = ("acceleration", "angular_velocity", "angular_acceleration")
-    out: list[FloatArray | None] = []
-    for name, arr in zip(names, arrays, strict=True):
-        out.append(None if arr is None else as_float_array(arr, name, shape=(n, 3)))
-    return out

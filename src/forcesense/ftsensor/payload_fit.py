@@ -24,11 +24,11 @@ from forcesense.ftsensor.payload import (
     GRAVITY_IN_WORLD,
     PARAMETER_NAMES,
     Payload,
-    _dynamics,
     gravity_in_sensor,
     orientations_to_rotations,
     payload_regressor,
 )
+from forcesense.ftsensor.validation import motion_arrays
 
 __all__ = ["PayloadIdentification", "identify_payload"]
 
@@ -136,7 +136,7 @@ def identify_payload(
             f"{len(w)} readings but {len(R)} orientations; give one orientation per reading",
             field="R_world_sensor",
         )
-    dyn = _dynamics(len(R), acceleration, angular_velocity, angular_acceleration)
+    dyn = motion_arrays(len(R), acceleration, angular_velocity, angular_acceleration)
     if inertia and all(d is None for d in dyn):
         raise InputError(
             "inertia=True needs accelerations or angular velocities; static poses only "

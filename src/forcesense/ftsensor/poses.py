@@ -13,7 +13,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from forcesense._validate import FloatArray
 from forcesense.errors import InputError
@@ -72,6 +71,8 @@ def suggest_poses(
     Raises:
         InputError: ``n`` too small or too few feasible candidates.
     """
+    from scipy.spatial.transform import Rotation  # scipy.spatial loads only when needed
+
     if int(n) < 4:
         raise InputError(f"n must be at least 4 orientations, got {n}", field="n")
     cand = Rotation.random(int(n_candidates), random_state=rng).as_matrix()

@@ -4,44 +4,66 @@
 
     from forcesense.io import read_bag, read_log, read_table
 
-    rec = read_log("ur5_logs/Movement_No10", "ur5_kkufieta")   # a folder of CSV logs
-    rec = read_bag("run.bag", "franka_rostopic")                # a ROS 1 / ROS 2 bag
+    rec = read_log("Movement_No10/", "ur5_kkufieta")      # a folder of CSV logs, a bundled mapping
+    rec = read_log("robot_data.csv", "ur_rtde", robot="ur5")     # one CSV file (UR RTDE)
+    rec = read_bag("run.mcap")                   # a ROS 2 bag with one JointState topic
+    rec = read_bag("run.bag", "my_bag_mapping.toml")   # a ROS 1 bag, topics named by a mapping
+    table = read_table("loads.csv")              # {column: values}
 
 Sub-packages: :mod:`.logs` (CSV logs: mappings, damaged files, clocks and gaps) and
-:mod:`.bags` (ROS bags, read and written); :mod:`.table` for plain tables and
-:mod:`.realdata` for the readers of bundled public datasets.
+:mod:`.bags` (ROS bags, read and written), each with a face that re-exports its public names;
+:mod:`.table` for plain tables, :mod:`.delimited` for the delimiter rule both CSV readers
+share, :mod:`.schema` for the checks of the TOML mapping formats, and :mod:`.realdata` for the
+readers of bundled public datasets. ``load_recording`` (0.1) is now :func:`read_log`.
 """
 
-from forcesense.io.bags import BagMapping, bag_topics, load_bag, read_bag, write_bag
+from forcesense._moved import moved_name
+from forcesense.io.bags import (
+    BagMapping,
+    bag_topics,
+    load_bag,
+    read_bag,
+    write_bag,
+    write_estimates,
+)
 from forcesense.io.logs import (
     AlignedLog,
     LogMapping,
     StreamSpec,
+    align_streams,
     bundled_mapping,
     bundled_mappings,
     load_log,
-    load_recording,
+    read_log,
     read_mapping_toml,
 )
 from forcesense.io.table import read_table, write_table
-
-read_log = load_recording
 
 __all__ = [
     "AlignedLog",
     "BagMapping",
     "LogMapping",
     "StreamSpec",
+    "align_streams",
     "bag_topics",
     "bundled_mapping",
     "bundled_mappings",
     "load_bag",
     "load_log",
-    "load_recording",
     "read_bag",
     "read_log",
     "read_mapping_toml",
     "read_table",
     "write_bag",
+    "write_estimates",
     "write_table",
 ]
+
+_RENAMED = {"load_recording": "read_log"}
+
+
+def __getattr__(name: str) -> object:
+    """``load_recording`` (0.1) was renamed ``read_log``: say so."""
+    if name in _RENAMED:
+        raise moved_name(__name__, name, _RENAMED)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

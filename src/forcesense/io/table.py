@@ -7,7 +7,6 @@ written atomically (a failed write leaves no partial file).
 
 from __future__ import annotations
 
-import csv
 import io
 import os
 from collections.abc import Mapping, Sequence
@@ -18,13 +17,18 @@ import numpy as np
 from forcesense._atomic import atomic_write_text
 from forcesense._validate import FloatArray
 from forcesense.errors import InputError, NonFiniteError, ShapeError
+from forcesense.io.delimited import sniff_delimiter, split_fields
+
+__all__ = ["read_table", "select_columns", "write_table"]
 
 
 def read_table(path: str | os.PathLike[str], *, allow_nan: bool = False) -> dict[str, FloatArray]:
     """Read a CSV file with a header row into ``{column: values}``.
 
-    Lines starting with ``#`` are comments. Columns are separated by commas (or semicolons,
-    tabs: the dialect is sniffed from the header). ``allow_nan`` accepts ``nan`` cells (what
+    Lines starting with ``#`` are comments. Columns are separated by commas, semicolons, tabs
+    or runs of blanks, found from the header and the first row by the rule of
+    :mod:`forcesense.io.delimited` (which the log reader uses too); double-quoted names may
+    hold the delimiter. ``allow_nan`` accepts ``nan`` cells (what
     ``forcesense estimate`` writes for components the joints cannot see); Inf is refused.
 
     Raises:
@@ -41,11 +45,8 @@ def read_table(path: str | os.PathLike[str], *, allow_nan: bool = False) -> dict
     lines = [(i, ln) for i, ln in lines if not ln.lstrip().startswith("#")]
     if not lines:
         raise InputError(f"{p}: the file is empty; expected a header row", field=str(p))
-    try:
-        dialect = csv.Sniffer().sniff(lines[0][1], delimiters=",;\t")
-    except csv.Error:
-        dialect = csv.excel  # type: ignore[assignment]
-    rows = list(csv.reader([ln for _, ln in lines], dialect))
+    delimiter = sniff_delimiter(lines[0][1], (ln for _, ln in lines[1:]))
+    rows = [split_fields(ln, delimiter) for _, ln in lines]
     header = [h.strip() for h in rows[0]]
     if any(not h for h in header) or len(set(header)) != len(header):
         raise InputError(

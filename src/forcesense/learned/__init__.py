@@ -21,7 +21,14 @@ Training needs the ``learn`` extra (torch; ONNX export: onnx, onnxruntime); usin
 estimator needs NumPy only. Modules: :mod:`.features`, :mod:`.dataset`, :mod:`.generate`,
 :mod:`.hybrid`, :mod:`.models`, :mod:`.train`, :mod:`.ensemble`, :mod:`.numpy_mlp`,
 :mod:`.export` (ONNX), :mod:`.ood`, :mod:`.estimator`, :mod:`.streaming` (one sample at a
-time in a control loop: ``LearnedStream(est).update(t, ...)``).
+time in a control loop: ``LearnedStream(est).update(t, ...)``) and :mod:`.torque`: a τ_ext
+estimator behind the one estimator interface of ``forcesense.sensorless``
+(:class:`LearnedTorqueEstimator`, a ``TorqueEstimator``), which ``ContactMonitor``,
+``replay`` and ``forcesense estimate --learned`` take like the momentum observer::
+
+    hybrid = LearnedTorqueEstimator(est, base=model_based_observer(robot))
+    series = hybrid.run(recording)            # ExternalTorqueSeries, with .ood
+    state = ContactMonitor(hybrid, detector=detector).update(sample)
 """
 
 from forcesense.learned.dataset import (
@@ -33,9 +40,10 @@ from forcesense.learned.dataset import (
 from forcesense.learned.estimator import LearnedEstimate, LearnedEstimator
 from forcesense.learned.features import FeatureSpec, FeatureSpecMismatch
 from forcesense.learned.generate import GenerationConfig, generate
-from forcesense.learned.hybrid import model_based_tau_ext
+from forcesense.learned.hybrid import model_based_observer, model_based_tau_ext
 from forcesense.learned.ood import InputDistribution
 from forcesense.learned.streaming import LearnedSample, LearnedStream
+from forcesense.learned.torque import LearnedTorqueEstimator
 
 __all__ = [
     "FeatureSpec",
@@ -46,9 +54,11 @@ __all__ = [
     "LearnedEstimator",
     "LearnedSample",
     "LearnedStream",
+    "LearnedTorqueEstimator",
     "TrainingSet",
     "generate",
     "make_training_set",
+    "model_based_observer",
     "model_based_tau_ext",
     "split_by_recording",
     "split_in_time",

@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike
 from forcesense._validate import FloatArray
 from forcesense.errors import InputError
 from forcesense.learned.models import MLPConfig, ModelConfig, SequenceConfig
-from forcesense.learned.train import TrainConfig, TrainResult, _check_xy, train
+from forcesense.learned.train import TrainConfig, TrainResult, check_training_arrays, train
 
 __all__ = ["ensemble_predict", "train_ensemble"]
 
@@ -69,7 +69,7 @@ def train_ensemble(
             f"model_cfg must be an MLPConfig or a SequenceConfig, got {type(model_cfg).__name__}",
             field="model_cfg",
         )
-    xt, yt = _check_xy(X_train, Y_train, "X_train", "Y_train", model_cfg, None)
+    xt, yt = check_training_arrays(X_train, Y_train, "X_train", "Y_train", model_cfg, None)
     results = []
     for i in range(n_members):
         seed = cfg.seed + i

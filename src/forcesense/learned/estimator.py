@@ -40,7 +40,7 @@ from forcesense.errors import InputError
 from forcesense.learned.dataset import TrainingSet
 from forcesense.learned.export import export_onnx
 from forcesense.learned.features import FeatureSpec, FeatureSpecMismatch
-from forcesense.learned.numpy_mlp import ModelFileError, NumpyMLP, _mlp_layers
+from forcesense.learned.numpy_mlp import ModelFileError, NumpyMLP, mlp_layers
 from forcesense.learned.ood import InputDistribution
 from forcesense.recording import Recording
 
@@ -169,7 +169,7 @@ class LearnedEstimator:
                                  **kwargs)  # fmt: skip
         members = []
         for r in results:
-            ws, bs, activation = _mlp_layers(r)
+            ws, bs, activation = mlp_layers(r)
             members.append({"weights": ws, "biases": bs, "activation": activation,
                             "x_mean": r.x_mean, "x_std": r.x_std, "y_mean": r.y_mean,
                             "y_std": r.y_std})  # fmt: skip

@@ -31,8 +31,8 @@ from forcesense.learned.numpy_mlp import (
     META_KEY,
     MODEL_KEY,
     ModelFileError,
-    _metadata_json,
-    _mlp_layers,
+    metadata_json,
+    mlp_layers,
 )
 
 __all__ = ["OnnxEstimator", "export_onnx"]
@@ -58,7 +58,7 @@ def _mlp_onnx(result: Any, onnx: Any) -> Any:
     """Build the ONNX graph of an MLP with its normalization, node by node."""
     from onnx import TensorProto, helper, numpy_helper
 
-    ws, bs, activation = _mlp_layers(result)
+    ws, bs, activation = mlp_layers(result)
     d_in, d_out = ws[0].shape[1], ws[-1].shape[0]
 
     def init(name: str, value: ArrayLike) -> Any:
@@ -184,7 +184,7 @@ def export_onnx(result: Any, path: str | os.PathLike[str], *, metadata: Mapping[
         InputError: metadata not JSON-serializable, or the exporter failed.
         MissingDependencyError: torch or onnx is not installed.
     """
-    meta = _metadata_json(metadata)
+    meta = metadata_json(metadata)
     onnx = _require("onnx")
     from forcesense.learned.models import MLPConfig
 

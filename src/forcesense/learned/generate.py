@@ -147,9 +147,9 @@ def generate_one(config: GenerationConfig, seed: int) -> Recording:
     )  # fmt: skip
     center = None
     if cfg.joint1_range is not None:
-        from forcesense.sim.controller import _limits
+        from forcesense.sim.controller import joint_range
 
-        lo, hi = _limits(robot)
+        lo, hi = joint_range(robot)
         center = 0.5 * (lo + hi) + rng.uniform(-0.25, 0.25, robot.nv) * (hi - lo)
         center[0] = rng.uniform(*cfg.joint1_range)
     ref = JointReference.random_smooth(robot, seed=int(rng.integers(2**31)),
@@ -173,9 +173,9 @@ def generate_one(config: GenerationConfig, seed: int) -> Recording:
 
 
 def _default_links(robot: object) -> list[str]:
-    from forcesense.sim.scenarios import _moving_links
+    from forcesense.sim.scenarios import moving_links
 
-    return _moving_links(robot)[-4:]  # type: ignore[arg-type]
+    return moving_links(robot)[-4:]  # type: ignore[arg-type]
 
 
 def _job(args: tuple[GenerationConfig, int]) -> Recording:

@@ -28,7 +28,7 @@ from forcesense._atomic import atomic_write_bytes
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError, NonFiniteError, ShapeError
 
-__all__ = ["ModelFileError", "NumpyMLP", "save_mlp_npz"]
+__all__ = ["ModelFileError", "NumpyMLP", "metadata_json", "mlp_layers", "save_mlp_npz"]
 
 NPZ_FORMAT = "forcesense-mlp"
 NPZ_VERSION = 1
@@ -49,7 +49,15 @@ class ModelFileError(InputError):
         self.path = str(path)
 
 
-def _metadata_json(metadata: Mapping[str, Any]) -> str:
+def metadata_json(metadata: Mapping[str, Any]) -> str:
+    """Serialize a model file's caller-given ``metadata`` dict to canonical JSON (sorted keys).
+
+    The ``.npz`` (:func:`save_mlp_npz`) and ``.onnx``
+    (:func:`~forcesense.learned.export.export_onnx`) writers store this string verbatim.
+
+    Raises:
+        InputError: ``metadata`` is not a dict, or not JSON-serializable (NaN/Inf included).
+    """
     if not isinstance(metadata, Mapping):
         raise InputError(
             f"metadata must be a dict, got {type(metadata).__name__}", field="metadata"
@@ -60,8 +68,21 @@ def _metadata_json(metadata: Mapping[str, Any]) -> str:
         raise InputError(f"metadata must be JSON-serializable: {exc}", field="metadata") from None
 
 
-def _mlp_layers(result: Any) -> tuple[list[FloatArray], list[FloatArray], str]:
-    """Weights ``(out, in)``, biases and activation of an MLP TrainResult, in float64."""
+def mlp_layers(result: Any) -> tuple[list[FloatArray], list[FloatArray], str]:
+    """Return the layers of a trained MLP as float64 arrays (needs torch).
+
+    Args:
+        result: a :class:`~forcesense.learned.train.TrainResult` of an :class:`MLPConfig` model.
+
+    Returns:
+        ``(weights, biases, activation)``: one weight ``(out, in)`` (as in ``torch.nn.Linear``)
+        and one bias ``(out,)`` per linear layer, input first, and the hidden activation
+        (``"tanh"`` or ``"relu"``). The normalization stays on ``result`` (``x_mean``, ...).
+
+    Raises:
+        InputError: ``result`` is not the result of an MLP.
+        MissingDependencyError: torch is not installed.
+    """
     from forcesense.learned.models import MLPConfig, require_torch
 
     torch = require_torch()
@@ -92,8 +113,8 @@ def save_mlp_npz(result: Any, path: str | os.PathLike[str], *, metadata: Mapping
         InputError: not an MLP result, or metadata not JSON-serializable.
         MissingDependencyError: torch is not installed.
     """
-    meta = _metadata_json(metadata)
-    ws, bs, activation = _mlp_layers(result)
+    meta = metadata_json(metadata)
+    ws, bs, activation = mlp_layers(result)
     arrays: dict[str, Any] = {
         "format": np.array(NPZ_FORMAT),
         "version": np.array(NPZ_VERSION, dtype=np.int64),
@@ -188,7 +209,7 @@ class NumpyMLP:
     @classmethod
     def from_result(cls, result: Any, *, metadata: Mapping[str, Any] | None = None) -> NumpyMLP:
         """Build from an MLP :class:`~forcesense.learned.train.TrainResult` (needs torch)."""
-        ws, bs, activation = _mlp_layers(result)
+        ws, bs, activation = mlp_layers(result)
         return cls(
             ws, bs, activation, result.x_mean, result.x_std, result.y_mean, result.y_std, metadata
         )

@@ -43,6 +43,7 @@ __all__ = [
     "EpochLoss",
     "TrainConfig",
     "TrainResult",
+    "check_training_arrays",
     "train",
 ]
 
@@ -194,9 +195,26 @@ def _check_x(X: ArrayLike, name: str, cfg: ModelConfig, d_in: int | None) -> Flo
     return x
 
 
-def _check_xy(
+def check_training_arrays(
     X: ArrayLike, Y: ArrayLike, x_name: str, y_name: str, cfg: ModelConfig, d_in: int | None
 ) -> tuple[FloatArray, FloatArray]:
+    """Validate one pair of feature and target arrays for :func:`train`.
+
+    Args:
+        X: features, ``(N, d)`` for an MLP or ``(N, window, d)`` for a sequence model.
+        Y: targets ``(N, k)`` or ``(N,)``.
+        x_name: the name of ``X`` in error messages (e.g. ``"X_train"``).
+        y_name: the name of ``Y`` in error messages.
+        cfg: the model configuration, which fixes the dimensions of ``X`` (and the window).
+        d_in: the feature count ``X`` must have, or None for any (the training set).
+
+    Returns:
+        ``(X, Y)`` as float64 arrays, ``Y`` as ``(N, k)``.
+
+    Raises:
+        ShapeError: wrong dimensions, no rows, no features or targets, unequal row counts.
+        NonFiniteError: NaN/Inf in either array.
+    """
     x = _check_x(X, x_name, cfg, d_in)
     y = as_float_array(Y, y_name, ndim=(1, 2))
     if y.ndim == 1:
@@ -281,8 +299,8 @@ def train(
             f"model_cfg must be an MLPConfig or a SequenceConfig, got {type(model_cfg).__name__}",
             field="model_cfg",
         )
-    xt, yt = _check_xy(X_train, Y_train, "X_train", "Y_train", model_cfg, None)
-    xv, yv = _check_xy(X_val, Y_val, "X_val", "Y_val", model_cfg, xt.shape[-1])
+    xt, yt = check_training_arrays(X_train, Y_train, "X_train", "Y_train", model_cfg, None)
+    xv, yv = check_training_arrays(X_val, Y_val, "X_val", "Y_val", model_cfg, xt.shape[-1])
     if yv.shape[1] != yt.shape[1]:
         raise ShapeError(
             f"Y_val has {yv.shape[1]} columns but Y_train has {yt.shape[1]}", field="Y_val"

@@ -8,6 +8,8 @@ from pathlib import Path
 
 from forcesense.errors import InputError
 
+__all__ = ["ROBOTS", "BundledRobot", "bundled_robot", "bundled_urdf", "share_dir"]
+
 
 @dataclass(frozen=True)
 class BundledRobot:

@@ -12,19 +12,13 @@ from typing import Any
 
 import numpy as np
 
-from forcesense._validate import FloatArray
+from forcesense._validate import FloatArray, readonly
 from forcesense.robot._lsq import LsqResult
 
 __all__ = ["FRICTION_MODELS", "BaseParameters", "JointFit", "TorqueComparison", "compare_torques"]
 
 FRICTION_MODELS = ("none", "viscous", "stribeck")
 _FRICTION_NAMES = {"none": (), "viscous": ("f_c", "f_v"), "stribeck": ("f_c", "f_v", "f_s")}
-
-
-def _ro(a: Any) -> FloatArray:
-    arr = np.array(a, dtype=float)
-    arr.setflags(write=False)
-    return arr
 
 
 def _rms(x: FloatArray) -> float:
@@ -122,9 +116,9 @@ class JointFit:
             identified,
             gain is None,
             pnames,
-            _ro(est),
-            _ro(np.sqrt(np.clip(np.diag(cov), 0, None))),
-            _ro(cov),
+            readonly(est, copy=True),
+            readonly(np.sqrt(np.clip(np.diag(cov), 0, None))),
+            readonly(cov, copy=True),
             _rms(resid),
             _rms(tau),
             cond,
@@ -148,9 +142,9 @@ class JointFit:
             fit.identified,
             fit.gain_free,
             fit.parameter_names,
-            _ro(est),
-            _ro(np.sqrt(np.clip(np.diag(cov), 0, None))),
-            _ro(cov),
+            readonly(est, copy=True),
+            readonly(np.sqrt(np.clip(np.diag(cov), 0, None))),
+            readonly(cov, copy=True),
             _rms(sol.residuals[j][rows]),
             fit.model_torque_rms,
             sol.condition_number,
@@ -185,9 +179,9 @@ class JointFit:
             d["identified"],
             d["gain_free"],
             tuple(d["parameter_names"]),
-            _ro(d["estimates"]),
-            _ro(d["std"]),
-            _ro(d["covariance"]),
+            readonly(np.array(d["estimates"], dtype=float)),
+            readonly(np.array(d["std"], dtype=float)),
+            readonly(np.array(d["covariance"], dtype=float)),
             float(d["residual_rms"]),
             float(d["model_torque_rms"]),
             float(d["condition_number"] if d["condition_number"] is not None else "nan"),
@@ -249,9 +243,9 @@ class BaseParameters:
         return cls(
             tuple(d["names"]),
             tuple(d["expressions"]),
-            _ro(d["estimates"]),
-            _ro(d["std"]),
-            _ro(d["nominal"]),
+            readonly(np.array(d["estimates"], dtype=float)),
+            readonly(np.array(d["std"], dtype=float)),
+            readonly(np.array(d["nominal"], dtype=float)),
             np.array(d["independent"], dtype=int),
             float(d["condition_number"]),
             str(d["scale_reference"]),
@@ -307,10 +301,10 @@ def compare_torques(
     rms_m = lambda x: np.array([_rms(x[moving[:, j], j]) for j in range(x.shape[1])])  # noqa: E731
     return TorqueComparison(
         joint_names,
-        _ro(np.sqrt(np.mean(err**2, axis=0))),
-        _ro(np.sqrt(np.mean(model**2, axis=0))),
-        _ro(rms_m(err)),
-        _ro(rms_m(model)),
-        _ro(np.mean(moving, axis=0)),
+        readonly(np.sqrt(np.mean(err**2, axis=0))),
+        readonly(np.sqrt(np.mean(model**2, axis=0))),
+        readonly(rms_m(err)),
+        readonly(rms_m(model)),
+        readonly(np.mean(moving, axis=0)),
         len(pred),
     )

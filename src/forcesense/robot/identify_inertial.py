@@ -31,6 +31,8 @@ from forcesense._validate import FloatArray
 from forcesense.errors import ObservabilityError
 from forcesense.robot._lsq import LsqResult, solve
 
+__all__ = ["InertialSolution", "JointBlock", "solve_inertial"]
+
 
 @dataclass(frozen=True)
 class JointBlock:

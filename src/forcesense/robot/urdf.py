@@ -21,6 +21,8 @@ from defusedxml.ElementTree import fromstring
 
 from forcesense.errors import InputError
 
+__all__ = ["CONTINUOUS_LIMIT", "UrdfError", "UrdfText", "read_urdf"]
+
 _PACKAGE = re.compile(r"package://([^/\"']+)/([^\"']*)")
 CONTINUOUS_LIMIT = 4 * 3.141592653589793
 """Limit given to continuous joints [rad]."""

@@ -3,11 +3,12 @@
 Four concerns, one sub-package each, every import pointing down the list:
 
 * :mod:`.estimation`: samples, torque inputs (joint torques or motor currents), the momentum
-  observer and the inverse-dynamics residual (τ_ext);
+  observer and the inverse-dynamics residual (τ_ext), and the one estimator interface they
+  serve, :class:`TorqueEstimator` (so do the learned estimators of ``forcesense.learned``);
 * :mod:`.contact`: the contact wrench from τ_ext = J_cᵀ·W and its observability, contact
   localization on the link meshes, two contacts, tracking;
-* :mod:`.events`: collision detection and isolation, intentional/accidental, the per-sample
-  :class:`ContactMonitor`;
+* :mod:`.events`: collision thresholds, detection and isolation, intentional/accidental, the
+  per-sample :class:`ContactMonitor` (for any :class:`TorqueEstimator`);
 * :mod:`.touch`: strokes, virtual buttons and stroke recognition on a link;
 
 and :mod:`.replay` on top, which runs the chain over recordings::
@@ -45,6 +46,7 @@ from forcesense.sensorless.estimation import (
     JointTorqueInput,
     KnownPayload,
     MomentumObserver,
+    TorqueEstimator,
     samples_of,
 )
 from forcesense.sensorless.events import (
@@ -92,6 +94,7 @@ __all__ = [
     "StrokeClassifier",
     "StrokeRecorder",
     "SurfaceSampling",
+    "TorqueEstimator",
     "TrackState",
     "VirtualButton",
     "calibrate_thresholds",

@@ -1,7 +1,8 @@
 """Offline replay: the model-based estimators over a recording, with a summary against references.
 
-:func:`replay` runs a :class:`~forcesense.sensorless.ContactMonitor` (momentum observer,
-the wrench at a frame, and collision detection when thresholds are given) over a
+:func:`replay` runs a :class:`~forcesense.sensorless.ContactMonitor` (the momentum observer or
+any :class:`~forcesense.sensorless.estimation.protocol.TorqueEstimator` given as
+``estimator=``, the wrench at a frame, and collision detection when thresholds are given) over a
 :class:`~forcesense.recording.Recording` and summarizes it (:class:`ReplaySummary`): the RMS of
 τ̂_ext per joint, the collisions, and the errors against whatever reference the recording holds:
 
@@ -34,15 +35,14 @@ from forcesense.recording import Recording
 from forcesense.robot.drive import DriveModel
 from forcesense.robot.model import RobotModel, load_robot
 from forcesense.sensorless.contact.wrench import ContactWrenchEstimator
+from forcesense.sensorless.estimation.estimator import ExternalTorqueEstimator
 from forcesense.sensorless.estimation.inputs import JointTorqueInput
 from forcesense.sensorless.estimation.observer import MomentumObserver
-from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, samples_of
-from forcesense.sensorless.events.collision import (
-    CollisionDetector,
-    CollisionThresholds,
-    calibrate_thresholds,
-)
+from forcesense.sensorless.estimation.protocol import TorqueEstimator
+from forcesense.sensorless.events.calibration import calibrate_thresholds
+from forcesense.sensorless.events.collision import CollisionDetector
 from forcesense.sensorless.events.monitor import ContactMonitor, MonitorLog
+from forcesense.sensorless.events.thresholds import CollisionThresholds
 
 __all__ = [
     "ReplayOptions", "ReplaySummary", "force_reference_in_world", "replay", "replay_many",
@@ -84,7 +84,8 @@ class ReplaySummary:
     Attributes:
         name: the recording's name (file stem or metadata).
         samples, duration_s, rate_hz: the recording's size.
-        signal: "tau" or "current" (what the estimate used). frame: the wrench's frame.
+        signal: "tau" or "current" (what the estimate used; an estimator other than a
+            model-based one: its ``signal`` attribute). frame: the wrench's frame.
         joint_names: the joints, in column order.
         tau_ext_rms: (nv,) RMS of τ̂_ext after settling [N·m].
         tau_ext_rmse: (nv,) RMSE against the recording's true τ_ext [N·m], or None.
@@ -122,15 +123,45 @@ class ReplaySummary:
 
 
 def thresholds_from(free: Recording, robot: RobotModel, *, drive: DriveModel | None = None,
-                    options: ReplayOptions | None = None) -> CollisionThresholds:  # fmt: skip
-    """Collision thresholds calibrated on a contact-free recording (free motion, pauses)."""
-    opts = options or ReplayOptions()
-    obs = MomentumObserver(robot, _inputs(robot, drive, opts), gain=opts.gain,
-                           velocity_cutoff=opts.velocity_cutoff)  # fmt: skip
-    s = obs.run(free)
-    est = [ExternalTorqueEstimate(float(t), x, None, bool(g), bool(v))
-           for t, x, g, v in zip(s.t, s.tau_ext, s.gap, s.valid, strict=True)]  # fmt: skip
-    return calibrate_thresholds(est, list(samples_of(free)), robot)
+                    options: ReplayOptions | None = None,
+                    estimator: TorqueEstimator | None = None) -> CollisionThresholds:  # fmt: skip
+    """Collision thresholds calibrated on a contact-free recording (free motion, pauses).
+
+    Args:
+        free: the contact-free recording.
+        robot: the robot model.
+        drive: a drive model to estimate from motor currents (default observer only).
+        options: :class:`ReplayOptions` (the default observer's settings).
+        estimator: the estimator whose estimates the thresholds are for (any
+            :class:`~forcesense.sensorless.estimation.protocol.TorqueEstimator` of the robot),
+            or None: the momentum observer of ``options`` (what :func:`replay` runs).
+    """
+    est = _estimator(robot, drive, options or ReplayOptions(), estimator)
+    return calibrate_thresholds(est.run(free), free, robot)
+
+
+def _estimator(robot: RobotModel, drive: DriveModel | None, opts: ReplayOptions,
+               estimator: TorqueEstimator | None) -> TorqueEstimator:  # fmt: skip
+    """The estimator given (checked against the robot), or the observer of the options."""
+    if estimator is None:
+        return MomentumObserver(robot, _inputs(robot, drive, opts), gain=opts.gain,
+                                velocity_cutoff=opts.velocity_cutoff)  # fmt: skip
+    if not isinstance(estimator, TorqueEstimator):
+        raise InputError(f"estimator must be a TorqueEstimator (e.g. a MomentumObserver or a "
+                         f"forcesense.learned.LearnedTorqueEstimator), got "
+                         f"{type(estimator).__name__}", field="estimator")  # fmt: skip
+    if tuple(estimator.joint_names) != robot.joint_names:
+        raise InputError(f"the estimator estimates joints {tuple(estimator.joint_names)}, the "
+                         f"robot {robot.name} has {robot.joint_names}; build it for this "
+                         "robot", field="estimator")  # fmt: skip
+    return estimator
+
+
+def _signal(estimator: TorqueEstimator, drive: DriveModel | None) -> str:
+    """What the estimate was computed from: "tau", "current" (or the estimator's own word)."""
+    if isinstance(estimator, ExternalTorqueEstimator):
+        return estimator.inputs.signal
+    return str(getattr(estimator, "signal", "current" if drive is not None else "tau"))
 
 
 def _inputs(robot: RobotModel, drive: DriveModel | None, opts: ReplayOptions) -> JointTorqueInput:
@@ -143,17 +174,23 @@ def replay(
     recording: Recording, robot: RobotModel, *, drive: DriveModel | None = None,
     thresholds: CollisionThresholds | None = None, options: ReplayOptions | None = None,
     progress: Progress | None = None, name: str | None = None,
+    estimator: TorqueEstimator | None = None,
 ) -> tuple[MonitorLog, ReplaySummary]:  # fmt: skip
     """Estimate over ``recording`` and summarize (module docstring).
 
     Args:
         recording: the recording (joint columns matched by name).
         robot: the robot model.
-        drive: a drive model to estimate from motor currents, or None for joint torques.
-        thresholds: collision thresholds (:func:`thresholds_from`), or None: no detection.
+        drive: a drive model to estimate from motor currents, or None for joint torques
+            (for the default observer).
+        thresholds: collision thresholds (:func:`thresholds_from`, with the same estimator),
+            or None: no detection.
         options: :class:`ReplayOptions`.
         progress: called as ``progress(done, total)`` about every 1 % of the samples.
         name: the summary's name (default: the recording's metadata ``name`` or "recording").
+        estimator: any :class:`~forcesense.sensorless.estimation.protocol.TorqueEstimator`
+            of the robot (a residual, a learned or hybrid estimator), or None: the momentum
+            observer of ``options`` (and ``drive``).
 
     Raises:
         InputError: the recording lacks the signal (torques, or currents with a drive), or
@@ -174,8 +211,7 @@ def replay(
         raise InputError("no frame for the wrench: the robot has no end effector and the "
                          "recording no ft_frame; pass ReplayOptions(frame=...)",
                          field="frame")  # fmt: skip
-    obs = MomentumObserver(robot, _inputs(robot, drive, opts), gain=opts.gain,
-                           velocity_cutoff=opts.velocity_cutoff)  # fmt: skip
+    obs = _estimator(robot, drive, opts, estimator)
     contact = ContactWrenchEstimator(robot, frame, np.zeros(3), "wrench",
                                      torque_noise=opts.torque_noise)  # fmt: skip
     detector = None
@@ -191,12 +227,12 @@ def replay(
     t0 = time.perf_counter()
     log = monitor.run(rec, progress=progress)
     seconds = time.perf_counter() - t0
-    return log, _summary(rec, robot, log, frame, opts, seconds, name, drive is not None)
+    return log, _summary(rec, robot, log, frame, opts, seconds, name, _signal(obs, drive))
 
 
 def _summary(rec: Recording, robot: RobotModel, log: MonitorLog, frame: str,
              opts: ReplayOptions, seconds: float, name: str | None,
-             currents: bool) -> ReplaySummary:  # fmt: skip
+             signal: str) -> ReplaySummary:  # fmt: skip
     est = log.estimates
     settled = np.asarray(est.valid)
     notes: list[str] = []
@@ -225,7 +261,7 @@ def _summary(rec: Recording, robot: RobotModel, log: MonitorLog, frame: str,
     dur = float(rec.t[-1] - rec.t[0])
     return ReplaySummary(
         name or str(rec.metadata.get("name", "recording")), n, dur,
-        (n - 1) / dur if dur > 0 else 0.0, "current" if currents else "tau", frame,
+        (n - 1) / dur if dur > 0 else 0.0, signal, frame,
         robot.joint_names, rms, rmse, f_rmse, f_norm, events, seconds,
         n / seconds if seconds > 0 else 0.0, tuple(notes),
     )  # fmt: skip
@@ -282,15 +318,17 @@ def _force_errors(rec: Recording, robot: RobotModel, log: MonitorLog, frame: str
     return np.sqrt(np.mean(e**2, axis=0)), float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
 
 
-def _replay_file(args: tuple[str, str, str | None, str | None, ReplayOptions]) -> dict[str, Any]:
-    path, robot_name, drive_path, free_path, opts = args
+def _replay_file(args: tuple[str, str, str | None, str | None, ReplayOptions,
+                             TorqueEstimator | None]) -> dict[str, Any]:  # fmt: skip
+    path, robot_name, drive_path, free_path, opts, estimator = args
     robot = load_robot(robot_name, load_meshes=free_path is not None and opts.localize)
     drive = None if drive_path is None else DriveModel.load(drive_path)
     thr = None
     if free_path is not None:
-        thr = thresholds_from(Recording.load(free_path), robot, drive=drive, options=opts)
+        thr = thresholds_from(Recording.load(free_path), robot, drive=drive, options=opts,
+                              estimator=estimator)  # fmt: skip
     _, summary = replay(Recording.load(path), robot, drive=drive, thresholds=thr,
-                        options=opts, name=Path(path).stem)  # fmt: skip
+                        options=opts, name=Path(path).stem, estimator=estimator)  # fmt: skip
     return summary.as_dict()
 
 
@@ -303,6 +341,7 @@ def replay_many(
     options: ReplayOptions | None = None,
     workers: int = 1,
     ray_address: str | None = None,
+    estimator: TorqueEstimator | None = None,
 ) -> list[dict[str, Any]]:
     """Replay recordings (.npz); their summaries (:meth:`ReplaySummary.as_dict`) in order.
 
@@ -317,6 +356,9 @@ def replay_many(
             such as ``"ray://head:10001"``, or ``"local"`` to start a local Ray instance); the
             files must be readable at the same paths on the workers. Needs the ``scale``
             extra (``pip install 'forcesense[scale]'``).
+        estimator: any :class:`~forcesense.sensorless.estimation.protocol.TorqueEstimator`
+            of the robot, or None: the momentum observer of ``options`` (as :func:`replay`);
+            it is pickled to the workers (each recording starts from a reset estimator).
 
     Raises:
         InputError: ``workers`` < 1. MissingDependencyError: ``ray_address`` without Ray.
@@ -325,5 +367,5 @@ def replay_many(
     if int(workers) != workers or workers < 1:
         raise InputError(f"workers must be a whole number ≥ 1, got {workers}", field="workers")
     opts = options or ReplayOptions()
-    jobs = [(str(Path(p).resolve()), robot, drive, free, opts) for p in paths]
+    jobs = [(str(Path(p).resolve()), robot, drive, free, opts, estimator) for p in paths]
     return map_jobs(_replay_file, jobs, workers=int(workers), ray_address=ray_address)

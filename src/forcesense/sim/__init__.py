@@ -24,6 +24,7 @@ except ImportError:  # pragma: no cover
 from forcesense.sim.controller import CONTROL_MODES, JointController, JointReference
 from forcesense.sim.hooks import ContactSample, ContactSource
 from forcesense.sim.runner import SimulationError, build_twin, simulate
+from forcesense.sim.scenarios import SCENARIOS, Scenario, build_scenario, run_scenario
 from forcesense.sim.sensors import JointFriction, ModelMismatch, MotorDrive, SensorSuite
 from forcesense.sim.twin import (
     OBJECT_CONAFFINITY,
@@ -36,6 +37,10 @@ from forcesense.sim.twin import (
 )
 
 __all__ = [
+    "SCENARIOS",
+    "Scenario",
+    "build_scenario",
+    "run_scenario",
     "CONTROL_MODES",
     "OBJECT_CONAFFINITY",
     "OBJECT_CONTYPE",

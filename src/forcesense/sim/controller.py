@@ -26,12 +26,16 @@ from forcesense._validate import FloatArray, as_float_array, positive
 from forcesense.errors import InputError, ShapeError
 from forcesense.robot.model import RobotModel
 
-__all__ = ["CONTROL_MODES", "JointController", "JointReference"]
+__all__ = ["CONTROL_MODES", "JointController", "JointReference", "joint_range"]
 
 CONTROL_MODES = ("gravity", "inverse_dynamics", "computed_torque")
 
 
-def _limits(robot: RobotModel) -> tuple[FloatArray, FloatArray]:
+def joint_range(robot: RobotModel) -> tuple[FloatArray, FloatArray]:
+    """The joint limits (lower, upper) [rad or m], each (nv,); ±π where the URDF gives none.
+
+    A joint whose limits are not finite or not increasing gets [−π, π].
+    """
     lo, hi = robot.q_lower, robot.q_upper
     ok = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
     return np.where(ok, lo, -np.pi), np.where(ok, hi, np.pi)
@@ -115,7 +119,7 @@ class JointReference:
         fmin, fmax = (positive(f, "frequency_range", unit="Hz") for f in frequency_range)
         positive(velocity_fraction, "velocity_fraction")
         rng = np.random.default_rng(seed)
-        lo, hi = _limits(robot)
+        lo, hi = joint_range(robot)
         lo, hi = lo + margin * (hi - lo), hi - margin * (hi - lo)
         c = (lo + (hi - lo) * rng.uniform(0.35, 0.65, robot.nv) if center is None
              else as_float_array(center, "center", shape=(robot.nv,)))  # fmt: skip
@@ -176,7 +180,7 @@ class JointController:
             raise InputError(f"unknown mode {mode!r}; use one of {CONTROL_MODES}", field="mode")
         w = 2 * np.pi * positive(bandwidth, "bandwidth", unit="Hz")
         zeta = positive(damping_ratio, "damping_ratio")
-        lo, hi = _limits(robot)
+        lo, hi = joint_range(robot)
         if mode == "computed_torque":
             inertia = np.ones(robot.nv)
         else:  # the inertia each joint sees with the others free: 1/(M⁻¹)_ii ≤ M_ii

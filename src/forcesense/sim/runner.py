@@ -32,7 +32,7 @@ from forcesense._validate import FloatArray, positive
 from forcesense.errors import InputError
 from forcesense.recording import ContactTruth, Recording
 from forcesense.robot.model import RobotModel
-from forcesense.sim.controller import JointController, JointReference, _limits
+from forcesense.sim.controller import JointController, JointReference, joint_range
 from forcesense.sim.hooks import ContactSample, ContactSource
 from forcesense.sim.sensors import ModelMismatch, SensorSuite, per_joint
 from forcesense.sim.twin import Twin, TwinBuilder
@@ -120,7 +120,7 @@ def simulate(
     n = _check(robot, duration, dt, contacts)
     sensors = sensors or SensorSuite()
     controller = controller or JointController(robot)
-    lo, hi = _limits(robot)
+    lo, hi = joint_range(robot)
     reference = reference or JointReference.hold(0.5 * (lo + hi))
     if reference.nv != robot.nv:
         raise InputError(

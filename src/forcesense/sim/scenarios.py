@@ -69,7 +69,8 @@ def home(robot: RobotModel) -> FloatArray:
     return np.clip(q + bend, lo + 0.1, hi - 0.1)
 
 
-def _moving_links(robot: RobotModel) -> list[str]:
+def moving_links(robot: RobotModel) -> list[str]:
+    """The links with a collision mesh, from the base outwards (world and base skipped)."""
     meshes = robot.link_meshes
     return [name for name in robot.link_names[2:] if name in meshes]  # skip world and base
 
@@ -82,7 +83,7 @@ def ee_link(robot: RobotModel) -> str:
     frame = robot.model.frames[robot.frame_id(robot.end_effector or robot.link_names[-1])]
     while not (frame.type == pin.FrameType.BODY and frame.name in meshes):
         if frame.parentFrame == 0:
-            return _moving_links(robot)[-1]
+            return moving_links(robot)[-1]
         frame = robot.model.frames[frame.parentFrame]
     return str(frame.name)
 
@@ -169,7 +170,7 @@ def build_scenario(
     rng = np.random.default_rng(seed)
     q0 = home(robot)
     hold = JointReference.hold(q0)
-    links = _moving_links(robot)
+    links = moving_links(robot)
     last, middle = ee_link(robot), links[len(links) // 2]
     distal = links[-3:]
     contacts: list[ContactSource] = []

@@ -11,28 +11,33 @@ One concept per module::
     state = SlipDetector().update(result)                    # slip, incipient, confidence
 
 * :mod:`.taxel`: capacitive (stiffening dielectric, fringe field, RC-timing read-out) and
-  piezoresistive (force-sensing resistor, divider, ADC, hysteresis, creep) taxels;
+  piezoresistive (force-sensing resistor, divider, ADC, hysteresis, creep) taxels, one module
+  each;
 * :mod:`.calibration`: per-taxel calibration (offset, gain, monotone curve), taring, dead and
   stuck taxels;
 * :mod:`.array`: geometry (grids, arbitrary taxels on a surface), per-frame force, centre of
-  pressure, contacts, shear and the wrench on the link; tracking contacts over frames;
+  pressure, contacts, shear and the wrench on the link; tracking contacts over frames
+  (:class:`TaxelContactTracker`, named ``ContactTracker`` before 0.2.0);
 * :mod:`.slip`: slip and incipient slip from frame streams, friction from the onset of slip;
 * :mod:`.sim`: a MuJoCo fingertip pad with a grid of taxels (frames with ground truth; the
   ``sim`` extra);
 * :mod:`.explore`, :mod:`.primitives`: contact point clouds, plane / sphere / cylinder fits,
-  stiffness from force against indentation.
+  stiffness from force against indentation (both on the robust least squares of :mod:`.lsq`).
 
 Units: SI (pressure [Pa], force [N], length [m]); a wrench is the one the environment applies
 to the link (``docs/conventions.md``).
 """
 
+from typing import Any
+
+from forcesense._moved import moved_name
 from forcesense.tactile.array import (
     ArrayProcessor,
     Contact,
     ContactEvent,
-    ContactTracker,
     FrameResult,
     TaxelArray,
+    TaxelContactTracker,
     process_frame,
 )
 from forcesense.tactile.calibration import TaxelCalibration, fit_taxel_calibration
@@ -45,13 +50,13 @@ __all__ = [
     "Contact",
     "ContactCloud",
     "ContactEvent",
-    "ContactTracker",
     "FrameResult",
     "SlipConfig",
     "SlipDetector",
     "SlipState",
     "TaxelArray",
     "TaxelCalibration",
+    "TaxelContactTracker",
     "estimate_friction",
     "estimate_stiffness",
     "fit_best",
@@ -59,3 +64,11 @@ __all__ = [
     "fit_taxel_calibration",
     "process_frame",
 ]
+
+_RENAMED = {"ContactTracker": "TaxelContactTracker"}  # renamed in 0.2.0: old → new
+
+
+def __getattr__(name: str) -> Any:
+    if name in _RENAMED:
+        raise moved_name(__name__, name, _RENAMED)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -25,7 +25,7 @@ from scipy.interpolate import PchipInterpolator
 from forcesense._atomic import atomic_write_text
 from forcesense._validate import FloatArray, as_float_array, positive
 from forcesense.errors import CalibrationFileError, InputError, ShapeError
-from forcesense.tactile.taxel import _non_negative
+from forcesense.tactile.checks import non_negative
 
 __all__ = [
     "TaxelCalibration",
@@ -199,7 +199,7 @@ def fit_taxel_calibration(
     """
     r = as_float_array(readings, "readings", ndim=2)
     m, n = r.shape
-    raw_loads = _non_negative(loads, "loads", load_unit)
+    raw_loads = non_negative(loads, "loads", load_unit)
     if raw_loads.shape not in ((m,), (m, n)):
         raise ShapeError(
             f"loads must have shape ({m},) or ({m}, {n}), got {raw_loads.shape}", field="loads"

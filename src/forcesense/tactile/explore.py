@@ -12,8 +12,7 @@ Hertz effective modulus [Pa].
 Example::
 
     import numpy as np
-    from forcesense.tactile.explore import ContactCloud
-    from forcesense.tactile.primitives import fit_best
+    from forcesense.tactile import ContactCloud, fit_best
 
     rng = np.random.default_rng(0)
     cloud = ContactCloud(min_force=0.05)
@@ -36,25 +35,23 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from forcesense._validate import FloatArray, as_float_array, positive, same_length
+from forcesense._validate import FloatArray, as_float_array, positive, readonly, same_length
 from forcesense.errors import GeometryError, InputError, ShapeError
 from forcesense.spatial import check_rotation
-from forcesense.tactile.primitives import (
-    _FITTERS,
+from forcesense.tactile.lsq import (
+    BoolArray,
     Loss,
-    ModelSelection,
-    Primitive,
-    PrimitiveFit,
-    _check_loss,
-    _check_primitive,
-    _covariance,
-    _inliers,
-    _rms,
-    _solve,
-    fit_best,
+    check_loss,
+    inlier_mask,
+    inlier_rms,
+    parameter_covariance,
+    solve_robust,
 )
+from forcesense.tactile.primitives import ModelSelection, PrimitiveFit, fit_best
+from forcesense.tactile.primitives.fits import FITTERS
+from forcesense.tactile.primitives.results import Primitive, check_primitive
 
 __all__ = [
     "ContactCloud",
@@ -62,15 +59,6 @@ __all__ = [
     "detect_contact_onset",
     "estimate_stiffness",
 ]
-
-BoolArray = NDArray[np.bool_]
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, copy=True)
-    a.setflags(write=False)
-    return a
-
 
 # --------------------------------------------------------------------------------------------
 # Contact cloud
@@ -172,12 +160,12 @@ class ContactCloud:
     @property
     def points(self) -> FloatArray:
         """The contact points in the world frame [m], ``(N, 3)``, read-only."""
-        return _ro(np.concatenate(self._points) if self._points else np.empty((0, 3)))
+        return readonly(np.concatenate(self._points) if self._points else np.empty((0, 3)))
 
     @property
     def forces(self) -> FloatArray:
         """The contact force magnitudes [N], ``(N,)``, read-only: the points' weights."""
-        return _ro(np.concatenate(self._forces) if self._forces else np.empty(0))
+        return readonly(np.concatenate(self._forces) if self._forces else np.empty(0))
 
     @property
     def normals(self) -> FloatArray | None:
@@ -185,7 +173,7 @@ class ContactCloud:
         if not self._normals:
             return None
         nrm = np.concatenate(self._normals)
-        return None if np.isnan(nrm).any() else _ro(nrm)
+        return None if np.isnan(nrm).any() else readonly(nrm)
 
     def clear(self) -> None:
         """Forget every point (and the rejection count)."""
@@ -204,7 +192,7 @@ class ContactCloud:
         w = self.forces if weighted else None
         if primitive == "best":
             return fit_best(self.points, weights=w, normals=self.normals)
-        return _FITTERS[_check_primitive(primitive)](self.points, weights=w, normals=self.normals)
+        return FITTERS[check_primitive(primitive)](self.points, weights=w, normals=self.normals)
 
 
 def _check_poses(T_world_link: ArrayLike, n: int) -> FloatArray:
@@ -266,7 +254,8 @@ class StiffnessFit:
         z = np.maximum(d - self.onset, 0.0)
         if self.model == "linear":
             return self.value * z
-        assert self.indenter_radius is not None  # noqa: S101 -- set for every hertz fit
+        if self.indenter_radius is None:
+            raise InputError("a hertz fit needs indenter_radius [m]", field="indenter_radius")
         return 4.0 / 3.0 * self.value * np.sqrt(self.indenter_radius) * z**1.5
 
     def youngs_modulus(self, poisson_ratio: float) -> float:
@@ -361,7 +350,7 @@ def estimate_stiffness(
         raise InputError(
             f"unknown branch {branch!r}; use one of: all, loading, unloading", field="branch"
         )
-    _check_loss(loss)
+    check_loss(loss)
     radius = None
     if model == "hertz":
         if indenter_radius is None:
@@ -412,10 +401,10 @@ def estimate_stiffness(
         return fu - model_f, -J
 
     w = np.ones(du.size)
-    theta, _ = _solve(resid, theta0[:n_par], w, loss, f_scale)
+    theta, _ = solve_robust(resid, theta0[:n_par], w, loss, f_scale)
     r, J = resid(theta)
-    mask = _inliers(r, loss)
-    cov = _covariance(r, J, w, mask)
+    mask = inlier_mask(r, loss)
+    cov = parameter_covariance(r, J, w, mask)
     theta_full = np.r_[theta, 0.0] if n_par == 1 else theta
     scale = 1.0 if radius is None else 3.0 / (4.0 * np.sqrt(radius))
     all_r = f - fun(theta_full[:n_par], d)[0]
@@ -428,8 +417,8 @@ def estimate_stiffness(
         onset=float(theta_full[1]),
         onset_std=float(np.sqrt(cov[1, 1])) if n_par == 2 else 0.0,
         indenter_radius=radius,
-        residuals=_ro(all_r),
-        used=_ro(used_final),
-        rms=_rms(r, mask),
+        residuals=readonly(all_r),
+        used=readonly(used_final),
+        rms=inlier_rms(r, mask),
         contact_index=i0,
     )

@@ -16,7 +16,8 @@ Both need the optional ``viz`` extra (``pip install 'forcesense[viz]'``: ``rerun
   frame: the mesh, the points as time series, the stroke and virtual buttons (entity paths in
   :data:`TOUCH_ENTITY_PATHS`).
 
-All write atomically: the file is written whole or not at all.
+All write atomically: the file is written whole or not at all (the Rerun writers share
+:mod:`.rerun_io`).
 """
 
 from forcesense.viz.report import report_summary, write_report

@@ -41,8 +41,8 @@ from forcesense._atomic import atomic_write_bytes
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError, MissingDependencyError, NonFiniteError, ShapeError
 from forcesense.recording import Recording
-from forcesense.sensorless.events.collision import CollisionEvent
 from forcesense.sensorless.events.monitor import MonitorLog
+from forcesense.sensorless.events.reports import CollisionEvent
 
 __all__ = ["WRENCH_AXES", "check_log", "report_summary", "write_report"]
 
@@ -95,7 +95,9 @@ def check_log(recording: Recording, log: MonitorLog | None) -> None:
         )
 
 
-def _series(value: ArrayLike | None, name: str, n: int, widths: Sequence[int]) -> FloatArray | None:
+def reference_series(
+    value: ArrayLike | None, name: str, n: int, widths: Sequence[int]
+) -> FloatArray | None:
     """A (n, w) reference with w in ``widths``: NaN allowed (gaps), Inf refused."""
     if value is None:
         return None
@@ -149,11 +151,11 @@ def _gather(
     n = len(recording)
     names = log.estimates.joint_names
     rec = recording if recording.joint_names == names else recording.reordered(names)
-    tau_ref = _series(tau_reference, "tau_reference", n, (len(names),))
+    tau_ref = reference_series(tau_reference, "tau_reference", n, (len(names),))
     source = "tau_reference" if tau_ref is not None else None
     if tau_ref is None and rec.tau_ext is not None:
         tau_ref, source = np.asarray(rec.tau_ext), "recording.tau_ext"
-    wrench_ref = _series(reference, "reference", n, (3, 6))
+    wrench_ref = reference_series(reference, "reference", n, (3, 6))
     if wrench_ref is not None and log.wrench is None:
         raise InputError(
             "a wrench reference was given but the log has no wrench: build the ContactMonitor "

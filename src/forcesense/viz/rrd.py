@@ -32,9 +32,7 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
-from collections.abc import Iterable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -43,17 +41,16 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from forcesense._atomic import file_mode
 from forcesense._validate import FloatArray, as_float_array
-from forcesense.errors import ForcesenseError, InputError, MissingDependencyError
+from forcesense.errors import InputError
 from forcesense.recording import Recording
 from forcesense.robot.model import RobotModel
 from forcesense.sensorless.events.monitor import MonitorLog
-from forcesense.viz.report import WRENCH_AXES, _series, check_log
+from forcesense.viz.report import WRENCH_AXES, check_log, reference_series
+from forcesense.viz.rerun_io import TIMELINE, RrdWriter, load_rerun, rrd_stream, vertex_normals
 
 __all__ = ["ENTITY_PATHS", "TIMELINE", "write_rrd"]
 
-TIMELINE = "time"
 ENTITY_PATHS: Mapping[str, str] = MappingProxyType(
     {
         "links": "world/robot",
@@ -80,14 +77,6 @@ _EST_COLOR = (230, 90, 20, 255)
 _LOC_COLOR = (30, 110, 230, 255)
 
 
-def _rerun() -> Any:
-    try:
-        import rerun as rr
-    except ImportError:  # pragma: no cover - exercised without the extra
-        raise MissingDependencyError("rerun-sdk", "viz") from None
-    return rr
-
-
 def _positive(value: float, name: str, unit: str) -> float:
     ok = isinstance(value, int | float) and not isinstance(value, bool)
     if not (ok and math.isfinite(value) and value > 0):
@@ -99,55 +88,6 @@ def _decimate(t: FloatArray, rate: float) -> np.ndarray:
     """Indices of the first sample in each 1/rate bin of t (all samples when slower)."""
     bins = np.floor((t - t[0]) * rate).astype(np.int64)
     return np.flatnonzero(np.diff(bins, prepend=bins[0] - 1) > 0)
-
-
-def _vertex_normals(vertices: FloatArray, faces: np.ndarray) -> FloatArray:
-    """Area-weighted vertex normals (unit, or 0 for unused vertices)."""
-    a, b, c = (vertices[faces[:, i]] for i in range(3))
-    fn = np.cross(b - a, c - a)
-    vn = np.zeros_like(vertices)
-    for i in range(3):
-        np.add.at(vn, faces[:, i], fn)
-    norm = np.linalg.norm(vn, axis=1, keepdims=True)
-    return np.divide(vn, norm, out=np.zeros_like(vn), where=norm > 0)
-
-
-@contextmanager
-def _rrd_stream(rr: Any, target: Path, application_id: str = "forcesense") -> Iterator[Any]:
-    """A Rerun stream saving to a temporary file beside ``target``, renamed onto it.
-
-    The file is synced and given ordinary permissions before the rename when the block ends;
-    on any error the temporary file is removed and ``target`` is left as it was.
-    """
-    target.parent.mkdir(parents=True, exist_ok=True)
-    stream = rr.RecordingStream(application_id, make_default=False, send_properties=True)
-    if not rr.is_enabled(recording=stream):
-        raise ForcesenseError(
-            "Rerun logging is disabled (the RERUN environment variable is off); unset it "
-            "to write .rrd files"
-        )
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        stream.save(tmp)
-        stream.set_log_tick_enabled(False)
-        stream.set_log_time_enabled(False)
-        yield stream
-        stream.flush()
-        stream.disconnect()
-        if tmp.stat().st_size == 0:
-            raise ForcesenseError(f"Rerun wrote nothing to {tmp}")
-        with open(tmp, "rb") as fh:  # on disk before the rename
-            os.fsync(fh.fileno())
-        os.chmod(tmp, file_mode(target))
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            stream.disconnect()
-        finally:
-            tmp.unlink(missing_ok=True)
-        raise
 
 
 class _Poses:
@@ -182,63 +122,6 @@ class _Poses:
         q = Rotation.from_matrix(self.R[self._index[link]]).as_quat()
         q[q[:, 3] < 0] *= -1.0
         return np.asarray(q)
-
-
-class _Writer:
-    """A RecordingStream with the helpers write_rrd uses (strict: errors raise)."""
-
-    def __init__(self, rr: Any, stream: Any, t: FloatArray) -> None:
-        self.rr, self.stream = rr, stream
-        self.t_ns = np.round(t * 1e9).astype(np.int64).astype("timedelta64[ns]")
-
-    def _time(self, idx: np.ndarray | None) -> Any:
-        t = self.t_ns if idx is None else self.t_ns[idx]
-        return self.rr.TimeColumn(TIMELINE, duration=t)
-
-    def static(self, entity: str, archetype: Any) -> None:
-        self.stream.log(entity, archetype, static=True, strict=True)
-
-    def columns(self, entity: str, idx: np.ndarray | None, columns: Any) -> None:
-        self.stream.send_columns(entity, indexes=[self._time(idx)], columns=columns, strict=True)
-
-    def scalars(self, entity: str, values: ArrayLike, names: Sequence[str]) -> None:
-        """(N,) or (N, m) values as one Scalars entity with m named series."""
-        v = np.asarray(values, dtype=np.float64)
-        v = v.reshape(len(v), -1)
-        m = v.shape[1]
-        self.static(entity, self.rr.SeriesLines(names=list(names)))
-        cols = self.rr.Scalars.columns(scalars=v.ravel())
-        self.columns(entity, None, cols.partition(np.full(len(v), m)) if m > 1 else cols)
-
-    def arrows(
-        self, entity: str, idx: np.ndarray, on: np.ndarray, origins: FloatArray,
-        vectors: FloatArray, color: tuple[int, ...], label: str | None = None,
-    ) -> None:  # fmt: skip
-        """One arrow per decimated sample where ``on``, none elsewhere (cleared)."""
-        if not on.any():
-            return
-        rr = self.rr
-        n = int(on.sum())
-        kw: dict[str, Any] = {"colors": np.tile(np.array(color, dtype=np.uint8), (n, 1))}
-        if label is not None:
-            kw["labels"] = [label] * n
-        cols = rr.Arrows3D.columns(origins=origins[on], vectors=vectors[on], **kw)
-        self.columns(entity, idx, cols.partition(on.astype(np.int64)))
-
-    def points(self, entity: str, idx: np.ndarray, on: np.ndarray, positions: FloatArray,
-               color: tuple[int, ...], radius: float) -> None:  # fmt: skip
-        if not on.any():
-            return
-        n = int(on.sum())
-        cols = self.rr.Points3D.columns(
-            positions=positions[on], radii=np.full(n, radius, dtype=np.float32),
-            colors=np.tile(np.array(color, dtype=np.uint8), (n, 1)),
-        )  # fmt: skip
-        self.columns(entity, idx, cols.partition(on.astype(np.int64)))
-
-    def text(self, entity: str, t: float, text: str, level: str) -> None:
-        self.stream.set_time(TIMELINE, duration=np.timedelta64(round(t * 1e9), "ns"))
-        self.stream.log(entity, self.rr.TextLog(text, level=level), strict=True)
 
 
 def _wrench_point(
@@ -301,7 +184,7 @@ def write_rrd(
             unknown link, non-positive rates or scales; MissingDependencyError: rerun-sdk is
             not installed; ForcesenseError: Rerun is disabled (``RERUN=off``).
     """
-    rr = _rerun()
+    rr = load_rerun()
     if not isinstance(robot, RobotModel):
         raise InputError(f"robot must be a RobotModel, got {type(robot).__name__}", field="robot")
     check_log(recording, log)
@@ -310,12 +193,12 @@ def write_rrd(
     rec = recording if recording.joint_names == robot.joint_names else recording.reordered(
         robot.joint_names)  # fmt: skip
     n = len(rec)
-    ref = _series(reference_wrench, "reference_wrench", n, (3, 6))
+    ref = reference_series(reference_wrench, "reference_wrench", n, (3, 6))
     at = _wrench_point(robot, wrench_point)
     link_meshes = robot.link_meshes if meshes else {}
     target = Path(path)
-    with _rrd_stream(rr, target, application_id) as stream:
-        w = _Writer(rr, stream, rec.t)
+    with rrd_stream(rr, target, application_id) as stream:
+        w = RrdWriter(rr, stream, rec.t)
         name = recording_name or f"{rec.robot or robot.name}, {rec.duration:.3g} s"
         stream.send_recording_name(name)
         _write_scene(w, robot, rec, log, at, link_meshes, rate, scale)
@@ -324,7 +207,7 @@ def write_rrd(
 
 
 def _write_scene(
-    w: _Writer,
+    w: RrdWriter,
     robot: RobotModel,
     rec: Recording,
     log: MonitorLog | None,
@@ -353,7 +236,7 @@ def _write_scene(
             v = np.asarray(mesh.vertices, dtype=np.float32)
             w.static(entity, rr.Mesh3D(
                 vertex_positions=v, triangle_indices=np.asarray(mesh.faces, dtype=np.uint32),
-                vertex_normals=_vertex_normals(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+                vertex_normals=vertex_normals(np.asarray(mesh.vertices), np.asarray(mesh.faces))
                 .astype(np.float32), albedo_factor=_MESH_COLOR,
             ))  # fmt: skip
         j = poses._index[link]
@@ -393,7 +276,7 @@ def _write_scene(
                  label=f"#{e.index} {loc.link}")  # fmt: skip
 
 
-def _write_series(w: _Writer, rec: Recording, log: MonitorLog | None,
+def _write_series(w: RrdWriter, rec: Recording, log: MonitorLog | None,
                   ref: FloatArray | None) -> None:  # fmt: skip
     joints = list(rec.joint_names)
     w.scalars(ENTITY_PATHS["q"], rec.q, joints)

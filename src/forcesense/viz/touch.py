@@ -24,7 +24,8 @@ from numpy.typing import ArrayLike
 from forcesense._atomic import atomic_write_bytes
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError, MissingDependencyError, ShapeError
-from forcesense.sensorless.touch import Stroke, outward_normal
+from forcesense.robot.meshes import outward_normal
+from forcesense.sensorless.touch import Stroke
 
 __all__ = ["write_touch_png"]
 

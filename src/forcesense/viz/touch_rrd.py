@@ -35,11 +35,14 @@ from numpy.typing import ArrayLike
 
 from forcesense._validate import FloatArray, as_float_array, same_length
 from forcesense.errors import InputError, ShapeError
-from forcesense.robot.meshes import LinkMesh
+from forcesense.robot.meshes import LinkMesh, outward_normal
 from forcesense.robot.model import RobotModel
 from forcesense.sensorless.touch.buttons import VirtualButton
-from forcesense.sensorless.touch.strokes import Stroke, outward_normal
-from forcesense.viz.rrd import _rerun, _rrd_stream, _vertex_normals, _Writer
+from forcesense.sensorless.touch.strokes import Stroke
+from forcesense.viz.rerun_io import RrdWriter as _Writer
+from forcesense.viz.rerun_io import load_rerun as _rerun
+from forcesense.viz.rerun_io import rrd_stream as _rrd_stream
+from forcesense.viz.rerun_io import vertex_normals as _vertex_normals
 from forcesense.viz.touch import _points
 
 __all__ = ["TOUCH_ENTITY_PATHS", "write_touch_rrd"]

@@ -20,6 +20,8 @@ from forcesense.errors import InputError
 from forcesense.ftsensor.calibration.fit import ErrorReport, solve_calibration
 from forcesense.ftsensor.calibration.problem import CalibrationProblem, build_calibration_problem
 
+__all__ = ["CrossValidation", "choose_model", "cross_validate", "group_folds"]
+
 
 def group_folds(groups: ArrayLike, n_splits: int) -> list[NDArray[np.intp]]:
     """Split group labels into ``n_splits`` folds of whole groups; return test indices per fold.

@@ -29,6 +29,15 @@ import numpy as np
 from forcesense._validate import FloatArray
 from forcesense.errors import InputError
 
+__all__ = [
+    "MODEL_KINDS",
+    "TEMPERATURE_TERMS",
+    "FeatureMap",
+    "ModelKind",
+    "TemperatureTerm",
+    "check_model",
+]
+
 ModelKind = Literal["linear", "quadratic"]
 TemperatureTerm = Literal["none", "offset", "offset+span"]
 MODEL_KINDS: tuple[str, ...] = ("linear", "quadratic")

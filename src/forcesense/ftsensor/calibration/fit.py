@@ -25,11 +25,10 @@ from numpy.typing import ArrayLike
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError, ObservabilityError, ShapeError
 from forcesense.ftsensor.calibration.model import Calibration
-from forcesense.ftsensor.calibration.problem import (
-    CalibrationProblem,
-    _describe_direction,
-    build_calibration_problem,
-)
+from forcesense.ftsensor.calibration.problem import CalibrationProblem, build_calibration_problem
+from forcesense.ftsensor.describe import describe_combination
+
+__all__ = ["CalibrationResult", "ErrorReport", "evaluate", "fit_calibration", "solve_calibration"]
 
 
 @dataclass(frozen=True)
@@ -155,7 +154,7 @@ def _check_gauges_see_axes(
     v_phys = v * w_scale
     noise = np.sqrt(np.trace(signal_cov) * max(float(v_phys @ v_lin @ v_phys), 0.0))
     if s[-1] <= 1e-9 * s[0] or s[-1] <= 5.0 * noise:
-        direction = _describe_direction(v, problem.axis_names)
+        direction = describe_combination(v, problem.axis_names)
         raise ObservabilityError(
             f"the gauges do not respond measurably to the load direction [{direction}]: the "
             "sensor cannot measure it (dead or missing gauges, or a structure that does not "

@@ -24,6 +24,8 @@ from forcesense.errors import InputError, ShapeError
 from forcesense.ftsensor.calibration.fit import CalibrationResult, fit_calibration
 from forcesense.spatial import check_rotation
 
+__all__ = ["STANDARD_GRAVITY", "fit_insitu", "gravity_wrench_in_sensor"]
+
 STANDARD_GRAVITY = 9.80665
 """Standard acceleration of gravity [m/s²]."""
 

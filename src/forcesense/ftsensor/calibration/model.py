@@ -22,6 +22,8 @@ from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import ShapeError
 from forcesense.ftsensor.calibration.features import FeatureMap
 
+__all__ = ["Calibration", "WrenchPrediction"]
+
 _GN_ITERATIONS = 30
 
 

@@ -19,6 +19,16 @@ from numpy.typing import ArrayLike
 from forcesense._validate import FloatArray, as_float_array, same_length
 from forcesense.errors import InputError, ObservabilityError, ShapeError
 from forcesense.ftsensor.calibration.features import FeatureMap, check_model
+from forcesense.ftsensor.describe import describe_combination
+
+__all__ = [
+    "AXES_3",
+    "AXES_6",
+    "CalibrationProblem",
+    "build_calibration_problem",
+    "check_load_observability",
+    "check_temperature_excitation",
+]
 
 AXES_6 = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
 AXES_3 = ("Fx", "Fy", "Fz")
@@ -79,12 +89,6 @@ class CalibrationProblem:
         return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
 
 
-def _describe_direction(v: FloatArray, names: Sequence[str]) -> str:
-    order = np.argsort(-np.abs(v))
-    parts = [f"{v[i]:+.2f}·{names[i]}" for i in order if abs(v[i]) > 0.2 * np.abs(v).max()]
-    return " ".join(parts)
-
-
 def check_load_observability(targets: FloatArray, axis_names: Sequence[str]) -> None:
     """Raise :class:`ObservabilityError` when the loads do not excite every wrench axis.
 
@@ -103,7 +107,7 @@ def check_load_observability(targets: FloatArray, axis_names: Sequence[str]) -> 
         )
     _, s, vt = np.linalg.svd(centred / std, full_matrices=False)
     if s[-1] < _REL_RANK_TOL * s[0] * np.sqrt(len(targets)):
-        direction = _describe_direction(vt[-1], axis_names)
+        direction = describe_combination(vt[-1], axis_names)
         raise ObservabilityError(
             "the loads only excite a combination of axes, never them separately: the direction "
             f"[{direction}] is unobservable; add loads that vary those axes independently",

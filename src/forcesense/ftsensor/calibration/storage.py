@@ -14,6 +14,15 @@ from forcesense.errors import CalibrationFileError
 from forcesense.ftsensor.calibration.features import FeatureMap
 from forcesense.ftsensor.calibration.model import Calibration
 
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "calibration_from_dict",
+    "calibration_to_dict",
+    "load_calibration",
+    "save_calibration",
+]
+
 FORMAT = "forcesense-calibration"
 VERSION = 1
 

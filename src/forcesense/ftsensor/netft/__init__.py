@@ -3,13 +3,14 @@
 ``NetFTClient`` streams samples (frozen :class:`NetFTSample`, or arrays from ``read(n)``) with
 host receive time stamps and loss / reordering / duplicate statistics; the counts per force and
 per torque come from the box's ``/netftapi2.xml`` or from the caller. ``SimBox`` serves the same
-protocol on the loopback interface from a simulated sensor, with injected faults, for tests,
-benchmarks and the ``forcesense netft-sim`` command.
+protocol on the loopback interface from a simulated sensor, with injected faults (settings in
+one :class:`SimStreamConfig`), for tests, benchmarks and the ``forcesense netft-sim`` command.
 """
 
 from forcesense.ftsensor.netft.client import NetFTBatch, NetFTClient, NetFTSample
 from forcesense.ftsensor.netft.config import (
     NetFTConfig,
+    config_from_counts,
     fetch_netft_config,
     parse_netft_xml,
     resolve_config,
@@ -28,7 +29,7 @@ from forcesense.ftsensor.netft.protocol import (
 )
 from forcesense.ftsensor.netft.simbox import SimBox
 from forcesense.ftsensor.netft.simsensor import SimulatedSensor, deterministic_counts
-from forcesense.ftsensor.netft.simstream import SIM_STATUS, SimBoxLog
+from forcesense.ftsensor.netft.simstream import SIM_STATUS, SimBoxLog, SimStreamConfig
 from forcesense.ftsensor.netft.tracker import NetFTStats, SequenceTracker
 
 __all__ = [
@@ -46,7 +47,9 @@ __all__ = [
     "SequenceTracker",
     "SimBox",
     "SimBoxLog",
+    "SimStreamConfig",
     "SimulatedSensor",
+    "config_from_counts",
     "deterministic_counts",
     "fetch_netft_config",
     "pack_record",

@@ -21,7 +21,7 @@ import numpy as np
 
 from forcesense._validate import positive
 from forcesense.errors import InputError, StreamError
-from forcesense.ftsensor.netft.config import NetFTConfig, resolve_config
+from forcesense.ftsensor.netft.config import NetFTConfig, config_from_counts, resolve_config
 from forcesense.ftsensor.netft.protocol import (
     CMD_BIAS,
     CMD_START,
@@ -89,19 +89,14 @@ class NetFTClient:
         self.timeout = positive(timeout, "timeout", unit="s")
         self._http = (http_port, positive(http_timeout, "http_timeout", unit="s"))
         self._start_request = pack_request(CMD_START, sample_count)
-        given = counts_per_force is not None or counts_per_torque is not None
-        if config is not None and given:
+        if config is not None and (counts_per_force is not None or counts_per_torque is not None):
             raise InputError(
                 "give either config or counts_per_force/counts_per_torque, not both",
                 field="config",
             )
-        if config is None and given:
-            config = resolve_config(
-                host,
-                counts_per_force=counts_per_force,
-                counts_per_torque=counts_per_torque,
-                force_unit=force_unit,
-                torque_unit=torque_unit,
+        if config is None:
+            config = config_from_counts(
+                counts_per_force, counts_per_torque, force_unit, torque_unit
             )
         self._config = config
         self._rcvbuf = int(rcvbuf)

@@ -31,7 +31,13 @@ import defusedxml.ElementTree as DET
 from forcesense.errors import CalibrationFileError, InputError, StreamError
 from forcesense.units import force_factor, torque_factor
 
-__all__ = ["NetFTConfig", "fetch_netft_config", "parse_netft_xml", "resolve_config"]
+__all__ = [
+    "NetFTConfig",
+    "config_from_counts",
+    "fetch_netft_config",
+    "parse_netft_xml",
+    "resolve_config",
+]
 
 CONFIG_PATH = "/netftapi2.xml"
 MAX_XML_BYTES = 1 << 20
@@ -226,21 +232,24 @@ def fetch_netft_config(host: str, *, http_port: int = 80, timeout: float = 2.0) 
     return parse_netft_xml(data, source=url)
 
 
-def resolve_config(
-    host: str,
-    *,
+def config_from_counts(
     counts_per_force: float | None = None,
     counts_per_torque: float | None = None,
     force_unit: str = "N",
     torque_unit: str = "N-m",
-    http_port: int = 80,
-    timeout: float = 2.0,
-) -> NetFTConfig:
-    """The user's counts when given (both), else the box's configuration over HTTP.
+) -> NetFTConfig | None:
+    """The user's configuration from both counts, or ``None`` when neither is given.
+
+    Args:
+        counts_per_force: counts per ``force_unit`` (``--cpf``).
+        counts_per_torque: counts per ``torque_unit`` (``--cpt``).
+        force_unit: unit of ``counts_per_force`` (default N).
+        torque_unit: unit of ``counts_per_torque`` (default N·m).
 
     Raises:
-        InputError: only one of ``counts_per_force`` / ``counts_per_torque`` was given.
-        StreamError, CalibrationFileError: as :func:`fetch_netft_config`.
+        InputError: only one of ``counts_per_force`` / ``counts_per_torque`` was given, or
+            one is not a finite positive number.
+        UnitError: an unknown unit.
     """
     given = (counts_per_force is not None, counts_per_torque is not None)
     if all(given):
@@ -257,4 +266,26 @@ def resolve_config(
             f"the box); {missing} is missing",
             field=missing.split()[0],
         )
+    return None
+
+
+def resolve_config(
+    host: str,
+    *,
+    counts_per_force: float | None = None,
+    counts_per_torque: float | None = None,
+    force_unit: str = "N",
+    torque_unit: str = "N-m",
+    http_port: int = 80,
+    timeout: float = 2.0,
+) -> NetFTConfig:
+    """The user's counts when given (both, :func:`config_from_counts`), else the box's over HTTP.
+
+    Raises:
+        InputError: only one of ``counts_per_force`` / ``counts_per_torque`` was given.
+        StreamError, CalibrationFileError: as :func:`fetch_netft_config`.
+    """
+    user = config_from_counts(counts_per_force, counts_per_torque, force_unit, torque_unit)
+    if user is not None:
+        return user
     return fetch_netft_config(host, http_port=http_port, timeout=timeout)

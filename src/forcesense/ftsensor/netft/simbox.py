@@ -30,7 +30,7 @@ from xml.sax.saxutils import escape
 from forcesense.errors import InputError, StreamError
 from forcesense.ftsensor.netft.protocol import CMD_BIAS, CMD_START, CMD_STOP, unpack_request
 from forcesense.ftsensor.netft.simsensor import SimulatedSensor
-from forcesense.ftsensor.netft.simstream import RecordSource, SimBoxLog
+from forcesense.ftsensor.netft.simstream import RecordSource, SimBoxLog, SimStreamConfig
 from forcesense.ftsensor.structures import ElasticStructure
 
 __all__ = ["SimBox"]
@@ -51,21 +51,16 @@ class SimBox:
         port: UDP port of RDT (0 = any free port).
         http_port: TCP port of the configuration server (0 = any free port, ``None`` = none).
         xml: serve this text as ``/netftapi2.xml`` instead of the box's configuration.
-        rate_hz: [Hz] record rate (default 7000).
-        counts_per_force: counts per ``force_unit`` (``cfgcpf``, default 1,000,000).
-        counts_per_torque: counts per ``torque_unit`` (``cfgcpt``, default 1,000,000).
-        force_unit: force unit of the box (``scfgfu``, default ``"N"``).
-        torque_unit: torque unit of the box (``scfgtu``, default ``"N-m"``).
-        deterministic: send ``deterministic_counts(rdt_sequence)`` instead of the sensor.
-        drop: fraction of records not sent.
-        duplicate: fraction of records sent twice.
-        reorder: fraction of records sent after the next one.
-        garbage: fraction of records preceded by a datagram of a wrong length.
-        status_every: records whose ``rdt_sequence`` is a multiple of this carry the status
-            word ``SIM_STATUS`` (0 = never).
-        first_sequence: ``rdt_sequence`` of the first record of each stream (uint32, default 1).
-        seed: seed of the fault injection.
-        record: keep ``sent_sequences`` and ``truth``.
+        stream: the stream's settings; default :class:`SimStreamConfig` ``()``.
+        **options: fields of :class:`SimStreamConfig` to set (over ``stream``): ``rate_hz``,
+            ``counts_per_force``, ``counts_per_torque``, ``force_unit``, ``torque_unit``,
+            ``deterministic``, ``drop``, ``duplicate``, ``reorder``, ``garbage``,
+            ``status_every``, ``first_sequence``, ``seed``, ``record``; their defaults and
+            checks live there.
+
+    Raises:
+        InputError: an option that is no field of :class:`SimStreamConfig`; for a value it
+            refuses, the errors :class:`SimStreamConfig` lists.
     """
 
     def __init__(
@@ -76,40 +71,12 @@ class SimBox:
         port: int = 0,
         http_port: int | None = 0,
         xml: str | None = None,
-        rate_hz: float = 7000.0,
-        counts_per_force: float = 1_000_000,
-        counts_per_torque: float = 1_000_000,
-        force_unit: str = "N",
-        torque_unit: str = "N-m",
-        deterministic: bool = False,
-        drop: float = 0.0,
-        duplicate: float = 0.0,
-        reorder: float = 0.0,
-        garbage: float = 0.0,
-        status_every: int = 0,
-        first_sequence: int = 1,
-        seed: int = 0,
-        record: bool = False,
+        stream: SimStreamConfig | None = None,
+        **options: Any,
     ) -> None:
         if sensor is None or isinstance(sensor, ElasticStructure):
             sensor = SimulatedSensor(sensor)
-        self.source = RecordSource(
-            sensor,
-            rate_hz=rate_hz,
-            counts_per_force=counts_per_force,
-            counts_per_torque=counts_per_torque,
-            force_unit=force_unit,
-            torque_unit=torque_unit,
-            deterministic=deterministic,
-            drop=drop,
-            duplicate=duplicate,
-            reorder=reorder,
-            garbage=garbage,
-            status_every=status_every,
-            first_sequence=first_sequence,
-            seed=seed,
-            record=record,
-        )
+        self.source = RecordSource(sensor, SimStreamConfig.from_options(stream, **options))
         self.sensor = sensor
         self.host, self._want, self._xml = host, (int(port), http_port), xml
         self._sock: socket.socket | None = None
@@ -131,6 +98,11 @@ class SimBox:
     def http_port(self) -> int | None:
         """The bound TCP port of the configuration server (``None`` without one)."""
         return None if self._bound is None else self._bound[1]
+
+    @property
+    def stream_config(self) -> SimStreamConfig:
+        """The settings of the stream the box serves."""
+        return self.source.config
 
     @property
     def streaming(self) -> bool:

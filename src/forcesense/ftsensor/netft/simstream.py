@@ -1,6 +1,7 @@
-"""The records a simulated Net F/T box streams: counts, pacing and injected faults (internal).
+"""The records a simulated Net F/T box streams: counts, pacing and injected faults.
 
-:class:`RecordSource` holds what the box sends; :class:`~forcesense.ftsensor.netft.simbox.SimBox`
+:class:`SimStreamConfig` holds the stream's settings (one place for their defaults and checks),
+:class:`RecordSource` what the box sends; :class:`~forcesense.ftsensor.netft.simbox.SimBox`
 adds the sockets and threads. Faults are injected per record, from a seeded generator, never on
 the first or the last record of a stream (so that a client sees both ends of it): with
 probability ``drop`` a record is not sent, with ``duplicate`` it is sent twice in a row, with
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -23,7 +24,7 @@ from forcesense.ftsensor.netft.protocol import INT32_MAX, INT32_MIN, RECORD, UIN
 from forcesense.ftsensor.netft.simsensor import SimulatedSensor, deterministic_counts
 from forcesense.units import force_factor, torque_factor
 
-__all__ = ["SIM_STATUS", "RecordSource", "SimBoxLog"]
+__all__ = ["SIM_STATUS", "RecordSource", "SimBoxLog", "SimStreamConfig"]
 
 SIM_STATUS = 0x80000000
 """Status word of the records ``status_every`` marks (bit 31: the box's error flag)."""
@@ -91,52 +92,120 @@ def _fraction(value: float, name: str) -> float:
     return v
 
 
-class RecordSource:
-    """Generate, pace and corrupt the records of a simulated box (see :class:`SimBox`)."""
+@dataclass(frozen=True)
+class SimStreamConfig:
+    """What a simulated box streams: rate, counts per unit, injected faults (validated).
 
-    def __init__(
-        self,
-        sensor: SimulatedSensor,
-        *,
-        rate_hz: float = 7000.0,
-        counts_per_force: float = 1_000_000,
-        counts_per_torque: float = 1_000_000,
-        force_unit: str = "N",
-        torque_unit: str = "N-m",
-        deterministic: bool = False,
-        drop: float = 0.0,
-        duplicate: float = 0.0,
-        reorder: float = 0.0,
-        garbage: float = 0.0,
-        status_every: int = 0,
-        first_sequence: int = 1,
-        seed: int = 0,
-        record: bool = False,
-    ) -> None:
-        self.sensor = sensor
-        self.rate_hz = positive(rate_hz, "rate_hz", unit="Hz")
-        self.cpf = positive(counts_per_force, "counts_per_force")
-        self.cpt = positive(counts_per_torque, "counts_per_torque")
-        self.force_unit, self.torque_unit = force_unit, torque_unit
-        self._to_counts = np.array(
-            [self.cpf / force_factor(force_unit, field="force_unit")] * 3
-            + [self.cpt / torque_factor(torque_unit, field="torque_unit")] * 3
-        )
-        self.deterministic = bool(deterministic)
-        self._faults = (
-            _fraction(drop, "drop"),
-            _fraction(duplicate, "duplicate"),
-            _fraction(reorder, "reorder"),
-        )
-        if sum(self._faults) >= 1.0:
+    The one place that holds the defaults and the checks of a simulated stream;
+    :class:`~forcesense.ftsensor.netft.simbox.SimBox` takes these fields as keywords.
+
+    Attributes:
+        rate_hz: [Hz] record rate (default 7000).
+        counts_per_force: counts per ``force_unit`` (``cfgcpf``, default 1,000,000).
+        counts_per_torque: counts per ``torque_unit`` (``cfgcpt``, default 1,000,000).
+        force_unit: force unit of the box (``scfgfu``, default ``"N"``).
+        torque_unit: torque unit of the box (``scfgtu``, default ``"N-m"``).
+        deterministic: send ``deterministic_counts(rdt_sequence)`` instead of the sensor.
+        drop: fraction of records not sent, in [0, 1).
+        duplicate: fraction of records sent twice, in [0, 1).
+        reorder: fraction of records sent after the next one, in [0, 1); ``drop + duplicate
+            + reorder`` must stay below 1.
+        garbage: fraction of records preceded by a datagram of a wrong length, in [0, 1).
+        status_every: records whose ``rdt_sequence`` is a multiple of this carry the status
+            word :data:`SIM_STATUS` (0 = never; negative values count as 0).
+        first_sequence: ``rdt_sequence`` of the first record of each stream (uint32, default 1).
+        seed: seed of the fault injection.
+        record: keep ``sent_sequences`` and ``truth``.
+
+    Raises:
+        GeometryError: a non-positive rate or count per unit, a negative fraction.
+        InputError: a fraction of 1 or more, faults summing to 1 or more, ``first_sequence``
+            outside uint32.
+        UnitError: a unit :mod:`forcesense.units` does not know.
+    """
+
+    rate_hz: float = 7000.0
+    counts_per_force: float = 1_000_000
+    counts_per_torque: float = 1_000_000
+    force_unit: str = "N"
+    torque_unit: str = "N-m"
+    deterministic: bool = False
+    drop: float = 0.0
+    duplicate: float = 0.0
+    reorder: float = 0.0
+    garbage: float = 0.0
+    status_every: int = 0
+    first_sequence: int = 1
+    seed: int = 0
+    record: bool = False
+
+    def __post_init__(self) -> None:
+        checked: dict[str, Any] = {
+            "rate_hz": positive(self.rate_hz, "rate_hz", unit="Hz"),
+            "counts_per_force": positive(self.counts_per_force, "counts_per_force"),
+            "counts_per_torque": positive(self.counts_per_torque, "counts_per_torque"),
+        }
+        force_factor(self.force_unit, field="force_unit")
+        torque_factor(self.torque_unit, field="torque_unit")
+        checked["deterministic"] = bool(self.deterministic)
+        for name in ("drop", "duplicate", "reorder"):
+            checked[name] = _fraction(getattr(self, name), name)
+        if checked["drop"] + checked["duplicate"] + checked["reorder"] >= 1.0:
             raise InputError("drop + duplicate + reorder must be below 1", field="drop")
-        self._garbage = _fraction(garbage, "garbage")
-        self.status_every = max(0, int(status_every))
-        if not 0 <= int(first_sequence) <= UINT32_MAX:
+        checked["garbage"] = _fraction(self.garbage, "garbage")
+        checked["status_every"] = max(0, int(self.status_every))
+        if not 0 <= int(self.first_sequence) <= UINT32_MAX:
             raise InputError("first_sequence must be in 0..2**32 - 1", field="first_sequence")
-        self.first_sequence = int(first_sequence)
-        self._rng = np.random.default_rng(seed)
-        self.record = bool(record)
+        checked["first_sequence"] = int(self.first_sequence)
+        checked["record"] = bool(self.record)
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_options(cls, base: SimStreamConfig | None = None, **options: Any) -> SimStreamConfig:
+        """``base`` (default: the defaults) with the fields in ``options`` replaced.
+
+        Raises:
+            InputError: an option that is no field of :class:`SimStreamConfig`.
+        """
+        unknown = sorted(set(options) - {f.name for f in fields(cls)})
+        if unknown:
+            valid = ", ".join(f.name for f in fields(cls))
+            raise InputError(
+                f"unknown simulated-box option(s) {', '.join(unknown)}; use: {valid}",
+                field=unknown[0],
+            )
+        return cls(**options) if base is None else replace(base, **options)
+
+
+class RecordSource:
+    """Generate, pace and corrupt the records of a simulated box (see :class:`SimBox`).
+
+    Args:
+        sensor: the simulated sensor whose measurements are sent.
+        config: the stream's settings (:class:`SimStreamConfig`).
+    """
+
+    def __init__(self, sensor: SimulatedSensor, config: SimStreamConfig) -> None:
+        if not isinstance(config, SimStreamConfig):
+            got = type(config).__name__
+            raise InputError(f"config must be a SimStreamConfig, got {got}", field="config")
+        self.sensor = sensor
+        self.config = config
+        self.rate_hz = config.rate_hz
+        self.cpf, self.cpt = config.counts_per_force, config.counts_per_torque
+        self.force_unit, self.torque_unit = config.force_unit, config.torque_unit
+        self._to_counts = np.array(
+            [self.cpf / force_factor(config.force_unit)] * 3
+            + [self.cpt / torque_factor(config.torque_unit)] * 3
+        )
+        self.deterministic = config.deterministic
+        self._faults = (config.drop, config.duplicate, config.reorder)
+        self._garbage = config.garbage
+        self.status_every = config.status_every
+        self.first_sequence = config.first_sequence
+        self._rng = np.random.default_rng(config.seed)
+        self.record = config.record
         self.streams = self.biases = self.bad_requests = 0
         self.active = False
         # the bias survives a new stream, as on a box

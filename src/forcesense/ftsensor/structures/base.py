@@ -19,19 +19,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcesense._validate import FloatArray, as_float_array, positive
+from forcesense._validate import FloatArray, as_float_array, positive, readonly
 from forcesense.errors import LinearRangeError, ShapeError
 
 __all__ = ["ElasticStructure", "StructureReport"]
 
 SIX_AXES: tuple[str, ...] = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
 FORCE_AXES: tuple[str, ...] = ("Fx", "Fy", "Fz")
-
-
-def _readonly(a: ArrayLike) -> FloatArray:
-    out = np.array(a, dtype=np.float64, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True)
@@ -122,7 +116,7 @@ class ElasticStructure(ABC):
                     f"{type(self).__name__}._compute_compliance returned shape {C.shape}, "
                     f"expected ({self.n_gauges}, {self.n_axes})"
                 )
-            self._compliance = _readonly(C)
+            self._compliance = readonly(np.array(C, dtype=np.float64))
         return self._compliance
 
     def _check_wrench(self, wrench: ArrayLike, name: str = "wrench") -> FloatArray:
@@ -207,8 +201,8 @@ class ElasticStructure(ABC):
         return StructureReport(
             axis_names=self.axis_names,
             condition_number=float(np.linalg.cond(C)),
-            sensitivity=_readonly(sens),
-            noise_gain=_readonly(np.linalg.norm(K, axis=1)),
-            cross_coupling=_readonly(coupling),
-            rated_load=_readonly(self.rated_load()),
+            sensitivity=readonly(sens),
+            noise_gain=readonly(np.linalg.norm(K, axis=1)),
+            cross_coupling=readonly(coupling),
+            rated_load=readonly(self.rated_load()),
         )

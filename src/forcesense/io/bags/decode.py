@@ -1,22 +1,22 @@
 """Bulk decoding of serialized ROS messages (CDR and ROS 1) with numpy.
 
-See :mod:`forcesense.io.bags.read` ("Speed"). :func:`_layout` walks one serialized message along
-its definition (rosbags' ``fielddefs``: node kinds base, name, array, sequence as in
+See :mod:`forcesense.io.bags.read` ("Speed"). :func:`message_layout` walks one serialized
+message along its definition (rosbags' ``fielddefs``: node kinds base, name, array, sequence as in
 ``rosbags.interfaces.Nodetype``) and finds where each numeric field lies: dtype, byte offset
 [bytes] and element count, the values of its strings, and the byte ranges (encapsulation
 header, string lengths and contents, sequence lengths) that another message must share to
-have the same layout. :func:`_decode_block` decodes a block of messages: those of one length
+have the same layout. :func:`decode_block` decodes a block of messages: those of one length
 whose key bytes agree are one (k, L) byte array, and each numeric field is one strided view
 of it, so that k messages cost one layout walk and a few numpy slices instead of k Python
 objects. Numbers come back in their own dtype and units (whatever the message holds);
-:func:`_stamp_ns` combines ``header.stamp`` into int64 [ns].
+:func:`stamp_ns` combines ``header.stamp`` into int64 [ns].
 
 Serialization rules: ROS 2 CDR (the 4-byte encapsulation header ``00 00`` big endian or
 ``00 01`` little endian, then every primitive aligned to its size relative to the end of the
 header, strings and sequences with a uint32 length, strings NUL-terminated), as rosbags'
 serializer writes it (``rosbags.serde``); ROS 1 (little endian, packed, no alignment, uint32
-lengths, strings without NUL). :mod:`forcesense.io.bags.write` uses :func:`_layout` the other
-way round, to write numbers into copies of one serialized message.
+lengths, strings without NUL). :mod:`forcesense.io.bags.write` uses :func:`message_layout` the
+other way round, to write numbers into copies of one serialized message.
 """
 
 from __future__ import annotations
@@ -28,9 +28,23 @@ from typing import Any
 
 import numpy as np
 
+from forcesense.errors import ForcesenseError
 
-class _LayoutError(Exception):
-    """A message does not fit its definition (too short, unsupported type)."""
+__all__ = [
+    "DecodedGroup",
+    "LayoutError",
+    "MessageLayout",
+    "decode_block",
+    "message_layout",
+    "stamp_ns",
+]
+
+
+class LayoutError(ForcesenseError):
+    """A message does not fit its definition (too short, unsupported type).
+
+    :func:`decode_block` catches it and reports the message as undecodable.
+    """
 
 
 _SIZES = {
@@ -46,7 +60,7 @@ _NODE_BASE, _NODE_NAME, _NODE_ARRAY, _NODE_SEQUENCE = 1, 2, 3, 4
 
 
 @dataclass(frozen=True)
-class _Layout:
+class MessageLayout:
     """Where the numbers of one serialized message are.
 
     Attributes:
@@ -64,15 +78,28 @@ class _Layout:
     keys: tuple[tuple[int, int], ...]
 
 
-def _layout(fielddefs: Mapping[str, Any], msgtype: str, buf: bytes, fmt: str) -> _Layout:
-    """Walk one serialized message (``fmt`` ``cdr`` or ``ros1``) along its definition."""
+def message_layout(
+    fielddefs: Mapping[str, Any], msgtype: str, buf: bytes, fmt: str
+) -> MessageLayout:
+    """Walk one serialized message along its definition: where its numbers and strings are.
+
+    Args:
+        fielddefs: rosbags' type definitions (``typestore.fielddefs``).
+        msgtype: the message's type (``pkg/msg/Type``).
+        buf: the serialized message.
+        fmt: ``"cdr"`` (ROS 2) or ``"ros1"``.
+
+    Raises:
+        LayoutError: the message does not fit the definition, or holds a type the bulk
+            decoder does not support.
+    """
     leaves: dict[str, tuple[str, int, int]] = {}
     strings: dict[str, Any] = {}
     keys: list[tuple[int, int]] = []
     n = len(buf)
     if fmt == "cdr":
         if n < 4 or buf[0] != 0 or buf[1] not in (0, 1):
-            raise _LayoutError("not a CDR message (bad encapsulation header)")
+            raise LayoutError("not a CDR message (bad encapsulation header)")
         order, base = ("<" if buf[1] == 1 else ">"), 4
         keys.append((0, 4))
     else:
@@ -85,7 +112,7 @@ def _layout(fielddefs: Mapping[str, Any], msgtype: str, buf: bytes, fmt: str) ->
     def length(pos: int) -> tuple[int, int]:
         pos = align(pos, 4)
         if pos + 4 > n:
-            raise _LayoutError(f"message ends at byte {n}, a length is due at byte {pos}")
+            raise LayoutError(f"message ends at byte {n}, a length is due at byte {pos}")
         keys.append((pos, pos + 4))
         return u32.unpack_from(buf, pos)[0], pos + 4
 
@@ -94,27 +121,27 @@ def _layout(fielddefs: Mapping[str, Any], msgtype: str, buf: bytes, fmt: str) ->
         size, pos = length(pos)
         end = pos + size
         if end > n:
-            raise _LayoutError(f"a string of {size} bytes at byte {pos} overruns the message")
+            raise LayoutError(f"a string of {size} bytes at byte {pos} overruns the message")
         keys[-1] = (start, end)
         raw = buf[pos : end - 1] if fmt == "cdr" and size else buf[pos:end]
         return raw.decode("utf-8", "replace"), end
 
     def numbers(tname: str, pos: int, path: str, count: int) -> int:
         if tname not in _SIZES:
-            raise _LayoutError(f"type {tname!r} is not supported by the bulk decoder")
+            raise LayoutError(f"type {tname!r} is not supported by the bulk decoder")
         size = _SIZES[tname]
         if count:
             pos = align(pos, size)
         end = pos + size * count
         if end > n:
-            raise _LayoutError(f"{path}: {count} × {tname} at byte {pos} overrun the message")
+            raise LayoutError(f"{path}: {count} × {tname} at byte {pos} overrun the message")
         dtype = ("|" if size == 1 else order) + _KINDS[tname] + str(size)
         leaves[path] = (dtype, pos, count)
         return end
 
     def walk(typename: str, pos: int, prefix: str) -> int:
         if typename not in fielddefs:
-            raise _LayoutError(f"no definition of {typename}")
+            raise LayoutError(f"no definition of {typename}")
         for fname, desc in fielddefs[typename][1]:
             pos = node(desc, pos, prefix + fname)
         return pos
@@ -135,7 +162,7 @@ def _layout(fielddefs: Mapping[str, Any], msgtype: str, buf: bytes, fmt: str) ->
         if sub_kind == _NODE_BASE and sub_detail[0] != "string":
             return numbers(sub_detail[0], pos, path, count)
         if count > n:
-            raise _LayoutError(f"{path}: {count} elements cannot fit in {n} bytes")
+            raise LayoutError(f"{path}: {count} elements cannot fit in {n} bytes")
         if sub_kind == _NODE_BASE:
             vals = []
             for _ in range(count):
@@ -149,39 +176,55 @@ def _layout(fielddefs: Mapping[str, Any], msgtype: str, buf: bytes, fmt: str) ->
 
     end = walk(msgtype, base, "")
     if end > n or (fmt == "ros1" and end != n) or n - end >= 8:
-        raise _LayoutError(f"the definition covers {end} bytes, the message has {n}")
+        raise LayoutError(f"the definition covers {end} bytes, the message has {n}")
     merged: list[tuple[int, int]] = []
     for a, b in sorted(keys):
         if merged and a <= merged[-1][1]:
             merged[-1] = (merged[-1][0], max(b, merged[-1][1]))
         else:
             merged.append((a, b))
-    return _Layout(n, leaves, strings, tuple(merged))
+    return MessageLayout(n, leaves, strings, tuple(merged))
 
 
 @dataclass
-class _Group:
-    """Messages of one block that share a layout: their rows and their decoded numbers."""
+class DecodedGroup:
+    """Messages of one block that share a layout: their rows and their decoded numbers.
+
+    Attributes:
+        rows: (k,) the messages' rows in the block.
+        layout: the layout they share.
+        leaves: numeric field path → (k, count) values in the field's own dtype.
+    """
 
     rows: np.ndarray
-    layout: _Layout
+    layout: MessageLayout
     leaves: dict[str, np.ndarray]
 
 
-def _decode_block(
+def decode_block(
     raws: Sequence[bytes | memoryview] | np.ndarray,
     msgtype: str,
     fmt: str,
     fielddefs: Mapping[str, Any],
     *,
     max_layouts: int = 64,
-) -> tuple[list[_Group], list[tuple[int, str]]]:
+) -> tuple[list[DecodedGroup], list[tuple[int, str]]]:
     """Decode messages in bulk: groups of equal layout, and (row, error) of undecodable ones.
 
-    ``raws`` is a list of messages or a (k, L) uint8 array of k messages of L bytes each.
-    Numbers come back as (k, count) arrays of their own dtype (the byte order fixed).
+    Args:
+        raws: a list of serialized messages, or a (k, L) uint8 array of k messages of L
+            bytes each.
+        msgtype: their type (``pkg/msg/Type``).
+        fmt: ``"cdr"`` (ROS 2) or ``"ros1"``.
+        fielddefs: rosbags' type definitions.
+        max_layouts: layouts worked out per message length; beyond, every message gets its
+            own group (a topic whose strings change in every message).
+
+    Returns:
+        The groups (numbers as (k, count) arrays of their own dtype, native byte order), and
+        ``(row, why)`` of each message that does not decode.
     """
-    groups: list[_Group] = []
+    groups: list[DecodedGroup] = []
     bad: list[tuple[int, str]] = []
     if isinstance(raws, np.ndarray):
         lengths = np.full(len(raws), raws.shape[1], np.int64)
@@ -205,8 +248,8 @@ def _decode_block(
         while len(remaining):
             first = int(remaining[0])
             try:
-                lay = _layout(fielddefs, msgtype, arr[first].tobytes(), fmt)
-            except _LayoutError as exc:
+                lay = message_layout(fielddefs, msgtype, arr[first].tobytes(), fmt)
+            except LayoutError as exc:
                 bad.append((int(idx[first]), str(exc)))
                 remaining = remaining[1:]
                 continue
@@ -226,14 +269,17 @@ def _decode_block(
                 part = arr[:, off : off + nbytes] if every else arr[sel, off : off + nbytes]
                 vals = np.ascontiguousarray(part).view(dtype).reshape(len(sel), count)
                 leaves[path] = vals.astype(vals.dtype.newbyteorder("="), copy=False)
-            groups.append(_Group(idx[sel], lay, leaves))
+            groups.append(DecodedGroup(idx[sel], lay, leaves))
             remaining = remaining[~ok]
             layouts += 1
     return groups, bad
 
 
-def _stamp_ns(leaves: Mapping[str, np.ndarray], prefix: str = "header.stamp.") -> Any:
-    """(k,) int64 header stamps [ns] of a group, or None."""
+def stamp_ns(leaves: Mapping[str, np.ndarray], prefix: str = "header.stamp.") -> Any:
+    """(k,) int64 header stamps [ns] of a group's leaves (``sec`` · 1e9 + ``nanosec``), or None.
+
+    ``prefix`` names the stamp's fields; None when the group has none (a type without header).
+    """
     sec, nsec = leaves.get(prefix + "sec"), leaves.get(prefix + "nanosec")
     if sec is None or nsec is None:
         return None

@@ -1,15 +1,51 @@
 """Bag mappings: which topic of a bag is what, and their TOML form.
 
-See :mod:`forcesense.io.bags.read`, whose docstring gives the TOML format
-(``format = "forcesense-bag-mapping"``, ``version = 1``). This module holds
+See :mod:`forcesense.io.bags.read` for what reading does with them. This module holds
 :class:`TopicSpec` (one topic: its time source, clock offset [s], units, effort meaning, wrench
 frame and scale, or a table of numeric fields), :class:`BagMapping` (the topics, the reference
 topic, the model's joint names and the bag-to-model joint renaming) with
 :meth:`~BagMapping.to_dict` and :meth:`~BagMapping.to_toml`, and the readers
-:func:`bag_mapping_from_dict` and :func:`read_bag_mapping_toml`. Units are given by name and
-checked when a spec is built: angles, forces and torques as :mod:`forcesense.units` knows them
-(``rad``/``deg``, ``N``, ``N-m``, ...), ``A``/``mA`` for currents; the values are converted to
-SI when the streams are built (:meth:`~forcesense.io.logs.load.StreamSpec.unit_factors`).
+:func:`bag_mapping_from_dict` and :func:`read_bag_mapping_toml` (checked by the schema checkers
+of :mod:`forcesense.io.schema`, as log mappings are). Units are given by name and checked when a
+spec is built: angles, forces and torques as :mod:`forcesense.units` knows them (``rad``/``deg``,
+``N``, ``N-m``, ...), ``A``/``mA`` for currents; the values are converted to SI when the streams
+are built (:meth:`~forcesense.io.logs.StreamSpec.unit_factors`).
+
+Mapping format (TOML, ``format = "forcesense-bag-mapping"``, ``version = 1``)::
+
+    format = "forcesense-bag-mapping"
+    version = 1
+    name = "ur3_lab"
+    robot = "ur3"                                  # optional
+    joint_names = ["shoulder_pan_joint", ...]      # model order; default: the robot's or the bag's
+    reference = "arm"                              # the topic key whose stamps lead
+    time = "header"                                # header | receive (default for every topic)
+
+    [joint_map]                                    # optional: bag joint name = model joint name
+    Base = "shoulder_pan_joint"
+    "Wrist 1" = "wrist_1_joint"
+
+    [topics.arm]
+    topic = "/joint_states"
+    type = "sensor_msgs/msg/JointState"            # optional; checked against the bag
+    effort = "torque"                              # torque | current | none
+    effort_unit = "N-m"                            # a torque unit, or A / mA for current
+    position_unit = "rad"                          # rad | deg (velocities per s)
+
+    [topics.ft]
+    topic = "/ft_sensor/wrench"
+    kind = "wrench"                                # wrench | tcp_wrench
+    frame = "ft_sensor"                            # default: header.frame_id
+    force_unit = "N"
+    torque_unit = "N-m"
+    scale = -1.0                                   # e.g. a driver reporting the opposite sign
+    time = "receive"                               # per-topic override
+    clock_offset = 0.0                             # [s], added to this topic's times
+    required = false                               # a missing topic is skipped, not an error
+
+Other topic keys: ``interpolation`` (``linear``, ``nearest``, ``previous``), ``fields`` (a
+table ``{stream = "field path"}`` for types other than JointState and WrenchStamped, a leading
+``-`` negates: ``fields = {q = "q", tau = "tau_J"}``). Unknown keys are errors.
 """
 
 from __future__ import annotations
@@ -22,16 +58,28 @@ from pathlib import Path
 from typing import Any
 
 from forcesense.errors import InputError
-from forcesense.io.bags.types import _normalize_type
-from forcesense.io.logs.load import StreamSpec
-from forcesense.io.schema import check_header, read_toml
-from forcesense.io.schema import choice as _choice
-from forcesense.io.schema import is_number as _is_number
-from forcesense.io.schema import toml_key as _toml_key
-from forcesense.io.schema import toml_value as _toml_value
+from forcesense.io.bags.types import normalize_type
+from forcesense.io.logs.spec import WRENCH_KINDS, StreamSpec
+from forcesense.io.schema import (
+    BOOL,
+    NUMBER,
+    STRING,
+    STRING_TABLE,
+    STRINGS,
+    TABLE,
+    check_header,
+    check_table,
+    check_values,
+    choice,
+    numbers,
+    read_toml,
+    toml_key,
+    toml_value,
+)
 
 __all__ = [
     "FORMAT",
+    "TIME_SOURCES",
     "VERSION",
     "BagMapping",
     "TopicSpec",
@@ -41,9 +89,9 @@ __all__ = [
 
 FORMAT = "forcesense-bag-mapping"
 VERSION = 1
-_TIMES = ("header", "receive")
+TIME_SOURCES = ("header", "receive")
+"""The time sources of a topic: the messages' header stamps or the recorder's receive times."""
 _EFFORTS = ("torque", "current", "none")
-_WRENCH_KINDS = ("wrench", "tcp_wrench")
 
 
 @dataclass(frozen=True)
@@ -98,11 +146,11 @@ class TopicSpec:
         if not isinstance(self.topic, str) or not self.topic:
             raise InputError(f"{where} needs the topic's name in the bag", field="topic")
         if self.type is not None:
-            object.__setattr__(self, "type", _normalize_type(self.type))
+            object.__setattr__(self, "type", normalize_type(self.type))
         if self.time is not None:
-            _choice(self.time, _TIMES, f"{where}: time")
-        _choice(self.effort, _EFFORTS, f"{where}: effort")
-        _choice(self.kind, _WRENCH_KINDS, f"{where}: kind")
+            choice(self.time, TIME_SOURCES, f"{where}: time")
+        choice(self.effort, _EFFORTS, f"{where}: effort")
+        choice(self.kind, WRENCH_KINDS, f"{where}: kind")
         if not math.isfinite(float(self.clock_offset)):
             raise InputError(f"{where}: clock_offset must be finite [s]", field="clock_offset")
         if not isinstance(self.scale, int | float):
@@ -181,7 +229,7 @@ class BagMapping:
         object.__setattr__(self, "joint_names", tuple(str(j) for j in self.joint_names))
         object.__setattr__(self, "joint_map", {str(k): str(v) for k, v in self.joint_map.items()})
         object.__setattr__(self, "metadata", dict(self.metadata))
-        _choice(self.time, _TIMES, "time")
+        choice(self.time, TIME_SOURCES, "time")
         names = [t.name for t in self.topics]
         if not names:
             raise InputError("a bag mapping needs at least one topic", field="topics")
@@ -241,19 +289,19 @@ class BagMapping:
         """The mapping as TOML text (round-trips through :func:`read_bag_mapping_toml`)."""
         d = self.to_dict()
         tables = ("topics", "joint_map", "metadata")
-        lines = [f"{k} = {_toml_value(v)}" for k, v in d.items() if k not in tables]
+        lines = [f"{k} = {toml_value(v)}" for k, v in d.items() if k not in tables]
         for key in ("joint_map", "metadata"):
             if key in d:
                 lines += ["", f"[{key}]"]
-                lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in d[key].items()]
+                lines += [f"{toml_key(k)} = {toml_value(v)}" for k, v in d[key].items()]
         for name, t in d["topics"].items():
-            lines += ["", f"[topics.{_toml_key(name)}]"]
+            lines += ["", f"[topics.{toml_key(name)}]"]
             for k, v in t.items():
                 if k == "fields":
-                    inner = ", ".join(f"{_toml_key(a)} = {_toml_value(b)}" for a, b in v.items())
+                    inner = ", ".join(f"{toml_key(a)} = {toml_value(b)}" for a, b in v.items())
                     lines.append(f"fields = {{{inner}}}")
                 else:
-                    lines.append(f"{k} = {_toml_value(v)}")
+                    lines.append(f"{k} = {toml_value(v)}")
         return "\n".join(lines) + "\n"
 
 
@@ -264,87 +312,57 @@ _TOP_KEYS = {
 _TOPIC_KEYS = {f.name for f in fields(TopicSpec)} - {"name"}
 _TOPIC_STR = ("topic", "type", "time", "interpolation", "effort", "position_unit",
               "effort_unit", "kind", "frame", "force_unit", "torque_unit")  # fmt: skip
+_TOP_KINDS = {
+    "joint_map": STRING_TABLE.described("a table of bag name = model name strings"),
+    "joint_names": STRINGS,
+    "metadata": TABLE,
+    **{key: STRING for key in ("reference", "time", "robot", "name", "description")},
+}
+_TOPIC_KINDS = {
+    **{key: STRING for key in _TOPIC_STR},
+    "required": BOOL,
+    "clock_offset": NUMBER.described("a number [s]"),
+    "scale": numbers(6),
+    "fields": STRING_TABLE.described("a table of stream = field path strings"),
+}
 
 
 def bag_mapping_from_dict(d: Mapping[str, Any], *, source: str = "mapping") -> BagMapping:
     """Build a :class:`BagMapping` from the dict form of the TOML format.
 
+    Args:
+        d: the parsed TOML (or an equal dict).
+        source: the file it came from, for messages.
+
     Raises:
-        InputError: wrong format or version, unknown keys, wrong types, bad values.
+        InputError: wrong format or version, unknown keys, wrong types, bad values (the
+            message names the file, the table and the key).
     """
     check_header(d, source, "bag mapping", _TOP_KEYS, FORMAT, VERSION)
-    topics = d.get("topics")
+    top = check_values(d, _TOP_KINDS, f"{source}:")
+    topics = top.get("topics")
     if not isinstance(topics, Mapping) or not topics:
         raise InputError(f"{source}: give a [topics.<name>] table per topic", field="topics")
     specs = []
     for name, raw in topics.items():
-        if not isinstance(raw, Mapping):
-            raise InputError(f"{source}: topics.{name} must be a table", field=str(name))
-        bad = sorted(set(raw) - _TOPIC_KEYS)
-        if bad:
-            raise InputError(
-                f"{source}: unknown keys in [topics.{name}]: {bad}; a topic has "
-                f"{sorted(_TOPIC_KEYS)}",
-                field=str(name),
-            )
-        if "topic" not in raw:
-            raise InputError(f"{source}: [topics.{name}] needs 'topic'", field=str(name))
-        kw = dict(raw)
         where = f"{source}: [topics.{name}]"
-        for key in _TOPIC_STR:
-            if key in kw and not isinstance(kw[key], str):
-                raise _bad(where, key, "a string", kw[key])
-        if "required" in kw and not isinstance(kw["required"], bool):
-            raise _bad(where, "required", "true or false", kw["required"])
-        if "clock_offset" in kw:
-            if not _is_number(kw["clock_offset"]):
-                raise _bad(where, "clock_offset", "a number [s]", kw["clock_offset"])
-            kw["clock_offset"] = float(kw["clock_offset"])
-        if "scale" in kw:
-            sc = kw["scale"]
-            if _is_number(sc):
-                kw["scale"] = float(sc)
-            elif isinstance(sc, list) and len(sc) == 6 and all(_is_number(x) for x in sc):
-                kw["scale"] = tuple(float(x) for x in sc)
-            else:
-                raise _bad(where, "scale", "a number or a list of six numbers", sc)
-        if "fields" in kw and not (
-            isinstance(kw["fields"], Mapping)
-            and all(isinstance(v, str) for v in kw["fields"].values())
-        ):
-            raise _bad(where, "fields", "a table of stream = field path strings", kw["fields"])
-        specs.append(TopicSpec(name=str(name), **kw))
-    jm = d.get("joint_map", {})
-    if not isinstance(jm, Mapping) or not all(isinstance(v, str) for v in jm.values()):
-        raise InputError(
-            f"{source}: [joint_map] is a table of bag name = model name strings",
-            field="joint_map",
-        )
-    jn = d.get("joint_names", ())
-    if not isinstance(jn, list | tuple) or not all(isinstance(j, str) for j in jn):
-        raise InputError(f"{source}: joint_names must be a list of strings", field="joint_names")
-    for key in ("reference", "time", "robot", "name", "description"):
-        if key in d and not isinstance(d[key], str):
-            raise InputError(f"{source}: {key} must be a string", field=key)
+        check_table(raw, where, "a topic", _TOPIC_KEYS, required=("topic",), field=str(name))
+        specs.append(TopicSpec(name=str(name), **check_values(raw, _TOPIC_KINDS, where)))
     return BagMapping(
         tuple(specs),
-        reference=d.get("reference"),
-        joint_names=tuple(jn),
-        joint_map=dict(jm),
-        robot=str(d.get("robot", "")),
-        time=str(d.get("time", "header")),
-        name=str(d.get("name", "")),
-        description=str(d.get("description", "")),
-        metadata=dict(d.get("metadata", {})),
+        reference=top.get("reference"),
+        joint_names=top.get("joint_names", ()),
+        joint_map=top.get("joint_map", {}),
+        robot=top.get("robot", ""),
+        time=top.get("time", "header"),
+        name=top.get("name", ""),
+        description=top.get("description", ""),
+        metadata=top.get("metadata", {}),
     )
 
 
-def _bad(where: str, key: str, want: str, got: Any) -> InputError:
-    return InputError(f"{where} {key} must be {want}, got {got!r}", field=key)
-
-
 def read_bag_mapping_toml(path: str | os.PathLike[str]) -> BagMapping:
-    """Read a bag mapping from a TOML file (format: see :mod:`forcesense.io.bags.read`).
+    """Read a bag mapping from a TOML file (format: see :mod:`forcesense.io.bags.mapping`).
 
     Raises:
         InputError: unreadable file, invalid TOML, or an invalid mapping (names the key).

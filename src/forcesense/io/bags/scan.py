@@ -1,4 +1,4 @@
-"""forcesense's own record readers for bag files: ROS 1, MCAP and sqlite3 (damaged bags).
+"""forcesense's own record readers for damaged bag files: ROS 1 and sqlite3 (MCAP: mcap.py).
 
 See :mod:`forcesense.io.bags.read` ("Damaged bags"). When rosbags cannot open or finish a bag,
 these scanners read the file record by record and keep every message they can: each yields
@@ -6,17 +6,13 @@ events ``("conn", topic, type, serialization, definition, "msg" | "idl")`` and `
 topic, receive time [ns], raw bytes)``, and appends a :class:`~forcesense.io.bags.errors.BagDamage`
 (byte offset [bytes], what was wrong, messages read before it) where the file breaks:
 
-* ROS 1 (:func:`_scan_ros1`): the records of bag format 2.0 (http://wiki.ros.org/Bags/Format/2.0):
+* ROS 1 (:func:`scan_ros1`): the records of bag format 2.0 (http://wiki.ros.org/Bags/Format/2.0):
   header length and ``name=value`` fields, data length and data; chunks (op 0x05, ``none``,
   ``bz2`` or ``lz4``) are decompressed as far as they go, connections (op 0x07) and messages
   (op 0x02, ``time`` as uint32 sec and nsec) read; a corrupt chunk is skipped, a cut one gives
   up what it holds, a file without its index (op 0x06) is reported;
-* MCAP (:func:`_scan_mcap`; https://mcap.dev/spec): schema (0x03), channel (0x04), message
-  (0x05, ``log_time`` [ns]) and chunk (0x06, ``none``, ``lz4`` or ``zstd``, with its CRC-32)
-  records up to the footer (0x02) or data end (0x0F); :func:`_mcap_records` and
-  :func:`_mcap_chunk` also serve the fast reader of intact files
-  (:func:`forcesense.io.bags.source._mcap_fast`);
-* sqlite3 (:func:`_scan_sqlite`): rosbag2's ``topics``, ``message_definitions`` and
+* MCAP: :func:`forcesense.io.bags.mcap.scan_mcap`, beside the fast reader of intact files;
+* sqlite3 (:func:`scan_sqlite`): rosbag2's ``topics``, ``message_definitions`` and
   ``messages`` tables through the sqlite3 module (a file cut short is first copied with the
   page count that is there), then, where the b-tree breaks, the rows still on intact table
   leaf pages (:func:`_sqlite_leaf_rows`, after the SQLite file format,
@@ -29,20 +25,27 @@ from __future__ import annotations
 import bz2
 import sqlite3
 import struct
-import zlib
 from collections.abc import Iterator
 from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
+from forcesense.errors import ForcesenseError
 from forcesense.io.bags.errors import BagDamage
 
+__all__ = ["RecordCut", "decompress_partial", "scan_ros1", "scan_sqlite"]
 
-class _Cut(Exception):
+
+class RecordCut(ForcesenseError):
     """A record runs past the end of the data (or is malformed) at byte ``offset``.
 
-    ``op`` is the record's opcode (MCAP) or header fields (ROS 1), ``body`` where its body or
-    data starts, so that a cut chunk can still give up what it holds.
+    Raised by the record readers and caught by their callers, which record the damage.
+
+    Attributes:
+        offset: the record's byte offset [bytes]. why: what was wrong.
+        op: the record's opcode (MCAP) or header fields (ROS 1), or None.
+        body: where its body or data starts [bytes], so that a cut chunk can still give up
+            what it holds.
     """
 
     def __init__(self, offset: int, why: str, op: Any = None, body: int = 0) -> None:
@@ -73,24 +76,24 @@ def _ros1_records(
 ) -> Iterator[tuple[int, dict[str, bytes], int, int]]:
     """(offset, header fields, data start, data end) of the ROS 1 records in buf[start:end].
 
-    Raises _Cut (with the offset in its args) at a record cut off by the end of the data.
+    Raises RecordCut (with the offset) at a record cut off by the end of the data.
     """
     pos = start
     while pos < end:
         if pos + 4 > end:
-            raise _Cut(pos, "a record header length is cut off")
+            raise RecordCut(pos, "a record header length is cut off")
         (hlen,) = struct.unpack_from("<I", buf, pos)
         hs, he = pos + 4, pos + 4 + hlen
         if he + 4 > end:
-            raise _Cut(pos, f"a record header of {hlen} bytes is cut off")
+            raise RecordCut(pos, f"a record header of {hlen} bytes is cut off")
         try:
             hdr = _ros1_fields(buf, hs, he)
         except ValueError as exc:
-            raise _Cut(pos, f"malformed record header: {exc}") from None
+            raise RecordCut(pos, f"malformed record header: {exc}") from None
         (dlen,) = struct.unpack_from("<I", buf, he)
         ds, de = he + 4, he + 4 + dlen
         if de > end:
-            raise _Cut(pos, f"a record of {dlen} data bytes is cut off", hdr, ds)
+            raise RecordCut(pos, f"a record of {dlen} data bytes is cut off", hdr, ds)
         yield pos, hdr, ds, de
         pos = de
 
@@ -116,10 +119,10 @@ def _ros1_inner(
                 counter[1] = t
                 if cid in conns:
                     yield ("msg", conns[cid], t, bytes(data[ds:de]))
-    except _Cut as exc:
-        raise _Cut(base, exc.why) from None
+    except RecordCut as exc:
+        raise RecordCut(base, exc.why) from None
     except (KeyError, ValueError, struct.error) as exc:
-        raise _Cut(base, f"malformed record ({exc})") from None
+        raise RecordCut(base, f"malformed record ({exc})") from None
 
 
 def _ros1_conn(hdr: dict[str, bytes], data: Any, conns: dict[int, str]) -> Iterator[Any]:
@@ -138,8 +141,16 @@ def _ros1_conn(hdr: dict[str, bytes], data: Any, conns: dict[int, str]) -> Itera
         )
 
 
-def _decompress_partial(data: bytes, compression: str) -> bytes:
-    """As much of a (possibly cut) compressed block as decompresses."""
+def decompress_partial(data: bytes, compression: str) -> bytes:
+    """As much of a (possibly cut) compressed block as decompresses.
+
+    Args:
+        data: the compressed bytes.
+        compression: ``none`` (or empty), ``bz2``, ``lz4`` or ``zstd``.
+
+    Raises:
+        ValueError: another compression (the decompressors raise their own errors).
+    """
     if compression in ("none", ""):
         return data
     if compression == "bz2":
@@ -157,8 +168,14 @@ def _decompress_partial(data: bytes, compression: str) -> bytes:
     raise ValueError(f"unsupported compression {compression!r}")
 
 
-def _scan_ros1(buf: Any, file: str, damage: list[BagDamage]) -> Iterator[Any]:
-    """Events (``conn``, ``msg``) of a ROS 1 bag, record by record, recording damage."""
+def scan_ros1(buf: Any, file: str, damage: list[BagDamage]) -> Iterator[Any]:
+    """Events (``conn``, ``msg``) of a ROS 1 bag, record by record, recording damage.
+
+    Args:
+        buf: the file's bytes (an mmap).
+        file: its name, for the damage records.
+        damage: where each break found is appended.
+    """
     if bytes(buf[:13]) != b"#ROSBAG V2.0\n":
         damage.append(
             BagDamage(file, 0, "not a ROS 1 bag (it does not start with '#ROSBAG V2.0')", 0)
@@ -175,9 +192,9 @@ def _scan_ros1(buf: Any, file: str, damage: list[BagDamage]) -> Iterator[Any]:
             if op == b"\x05":
                 comp = hdr.get("compression", b"none").decode("ascii", "replace")
                 try:
-                    data = _decompress_partial(bytes(buf[ds:de]), comp)
+                    data = decompress_partial(bytes(buf[ds:de]), comp)
                     yield from _ros1_inner(data, conns, file, off, counter)
-                except _Cut as exc:
+                except RecordCut as exc:
                     damage.append(
                         BagDamage(file, off, f"corrupt chunk: {exc.why}", counter[0], counter[1],
                                   resumed=True)
@@ -194,13 +211,13 @@ def _scan_ros1(buf: Any, file: str, damage: list[BagDamage]) -> Iterator[Any]:
             elif op == b"\x06":
                 indexed = True
             pos = de
-    except _Cut as exc:
+    except RecordCut as exc:
         off, why = exc.offset, exc.why
         if isinstance(exc.op, dict) and exc.op.get("op") == b"\x05":
             ds = exc.body
             comp = exc.op.get("compression", b"none").decode("ascii", "replace")
             try:
-                data = _decompress_partial(bytes(buf[ds:end]), comp)
+                data = decompress_partial(bytes(buf[ds:end]), comp)
                 yield from _ros1_inner(data, conns, file, off, counter)
             except Exception:  # the cut chunk yields what it can
                 pass
@@ -215,112 +232,6 @@ def _scan_ros1(buf: Any, file: str, damage: list[BagDamage]) -> Iterator[Any]:
             BagDamage(file, end, "the file ends without the bag's index (cut short, or the "
                       "recorder was stopped before it closed the bag)", counter[0], counter[1])
         )  # fmt: skip
-
-
-_MCAP_MAGIC = b"\x89MCAP0\r\n"
-
-
-def _mcap_str(buf: Any, pos: int) -> tuple[str, int]:
-    (n,) = struct.unpack_from("<I", buf, pos)
-    return bytes(buf[pos + 4 : pos + 4 + n]).decode("utf-8", "replace"), pos + 4 + n
-
-
-def _mcap_records(
-    buf: Any, start: int, end: int, schemas: dict[int, Any], channels: dict[int, Any],
-    counter: list[Any],
-) -> Iterator[Any]:  # fmt: skip
-    """Events of MCAP records in buf[start:end]; raises _Cut(offset, why, op, body)."""
-    pos = start
-    while pos < end:
-        if pos + 9 > end:
-            raise _Cut(pos, "a record header is cut off", 0, pos)
-        op = buf[pos]
-        (size,) = struct.unpack_from("<Q", buf, pos + 1)
-        body, rend = pos + 9, pos + 9 + size
-        if rend > end:
-            raise _Cut(pos, f"a record of {size} bytes (opcode {op:#04x}) is cut off", op, body)
-        if op == 0x03:
-            (sid,) = struct.unpack_from("<H", buf, body)
-            name, p = _mcap_str(buf, body + 2)
-            enc, p = _mcap_str(buf, p)
-            (n,) = struct.unpack_from("<I", buf, p)
-            schemas[sid] = (name, enc, bytes(buf[p + 4 : p + 4 + n]).decode("utf-8", "replace"))
-        elif op == 0x04:
-            cid, sid = struct.unpack_from("<HH", buf, body)
-            topic, p = _mcap_str(buf, body + 4)
-            menc, p = _mcap_str(buf, p)
-            if cid not in channels:
-                name, enc, text = schemas.get(sid, ("", "", ""))
-                channels[cid] = topic
-                yield ("conn", topic, name, menc, text, "idl" if enc == "ros2idl" else "msg")
-        elif op == 0x05:
-            cid, _, log_time = struct.unpack_from("<HIQ", buf, body)
-            counter[0] += 1
-            counter[1] = log_time
-            if cid in channels:
-                yield ("msg", channels[cid], log_time, bytes(buf[body + 22 : rend]))
-        elif op == 0x06:
-            yield ("chunk", pos, body, rend)
-        elif op in (0x02, 0x0F):
-            yield ("end", pos)
-            return
-        pos = rend
-
-
-def _mcap_chunk(buf: Any, body: int, end: int) -> tuple[bytes, int, str]:
-    """(records, uncompressed crc, compression) of a chunk body (possibly cut)."""
-    _, crc = struct.unpack_from("<QI", buf, body + 16)
-    comp, p = _mcap_str(buf, body + 28)
-    (n,) = struct.unpack_from("<Q", buf, p)
-    data = bytes(buf[p + 8 : min(p + 8 + n, end)])
-    return data, crc, comp
-
-
-def _scan_mcap(buf: Any, file: str, damage: list[BagDamage]) -> Iterator[Any]:
-    """Events (``conn``, ``msg``) of an MCAP file, record by record, recording damage."""
-    if bytes(buf[:8]) != _MCAP_MAGIC:
-        damage.append(BagDamage(file, 0, "not an MCAP file (bad magic bytes)", 0))
-        return
-    schemas: dict[int, Any] = {}
-    channels: dict[int, Any] = {}
-    counter: list[Any] = [0, None]
-    end = len(buf)
-    pos = 8
-    try:
-        for ev in _mcap_records(buf, 8, end, schemas, channels, counter):
-            if ev[0] == "end":
-                return
-            if ev[0] != "chunk":
-                yield ev
-                continue
-            pos, body, rend = ev[1], ev[2], ev[3]
-            try:
-                data, crc, comp = _mcap_chunk(buf, body, rend)
-                inner = _decompress_partial(data, comp)
-                if crc and zlib.crc32(inner) != crc:
-                    raise ValueError("chunk checksum mismatch")
-                yield from _mcap_records(inner, 0, len(inner), schemas, channels, counter)
-            except _Cut as exc:
-                damage.append(BagDamage(file, pos, f"corrupt chunk: {exc.why}",
-                                        counter[0], counter[1], resumed=True))  # fmt: skip
-            except Exception as exc:  # decompression, checksum, malformed records
-                damage.append(BagDamage(file, pos, f"corrupt chunk: {exc}", counter[0],
-                                        counter[1], resumed=True))  # fmt: skip
-        damage.append(BagDamage(file, end, "the file ends without an MCAP footer (cut short?)",
-                                counter[0], counter[1]))  # fmt: skip
-    except _Cut as exc:
-        off, why, op, body = exc.offset, exc.why, exc.op, exc.body
-        if op == 0x06:
-            try:
-                data, _, comp = _mcap_chunk(buf, body, end)
-                inner = _decompress_partial(data, comp)
-                yield from _mcap_records(inner, 0, len(inner), schemas, channels, counter)
-            except Exception:  # the cut chunk yields what it can
-                pass
-            why = "the file ends inside a chunk"
-        damage.append(BagDamage(file, off, why, counter[0], counter[1]))
-    except struct.error as exc:
-        damage.append(BagDamage(file, pos, f"malformed record ({exc})", counter[0], counter[1]))
 
 
 def _varint(buf: bytes, pos: int) -> tuple[int, int]:
@@ -408,8 +319,13 @@ def _sqlite_leaf_rows(data: bytes, after: int) -> Iterator[tuple[int, int, int, 
                 continue
 
 
-def _scan_sqlite(path: Path, damage: list[BagDamage]) -> Iterator[Any]:
-    """Events of a rosbag2 sqlite3 file: rows in id order, then what leaf pages still hold."""
+def scan_sqlite(path: Path, damage: list[BagDamage]) -> Iterator[Any]:
+    """Events of a rosbag2 sqlite3 file: rows in id order, then what leaf pages still hold.
+
+    Args:
+        path: the ``.db3`` file.
+        damage: where the break found (if any) is appended.
+    """
     n, last, last_id = 0, None, 0
     with ExitStack() as stack:
         tmp: Path | None = None

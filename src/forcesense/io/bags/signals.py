@@ -1,21 +1,22 @@
 """What a topic's messages mean: joint states by name, wrenches, fields, times, streams.
 
-See :mod:`forcesense.io.bags.read`. A :class:`_Decoder` takes one topic's raw messages block by
-block (bulk decoding: :mod:`forcesense.io.bags.decode`) and interprets them:
+See :mod:`forcesense.io.bags.read`. A :class:`TopicDecoder` takes one topic's raw messages
+block by block (bulk decoding: :mod:`forcesense.io.bags.decode`) and interprets them:
 
 * ``sensor_msgs/JointState``: columns matched by joint name (after the mapping's
-  ``joint_map``) and put in the model's order; messages naming none of the model's joints are
-  skipped and counted, some but not all is a :class:`~forcesense.io.bags.errors.JointNameError`;
+  ``joint_map``) and put in the model's order (:class:`JointOrder`); messages naming none of
+  the model's joints are skipped and counted, some but not all is a
+  :class:`~forcesense.io.bags.errors.JointNameError`;
 * ``geometry_msgs/WrenchStamped`` and ``Wrench``: ``[force; torque]`` and the frame ids;
 * other types (FrankaState by default ``q``, ``dq``, ``tau_J``): the numeric fields named by
   the topic's ``fields`` table, a leading ``-`` negating.
 
-:func:`_choose_time` picks each topic's time stamps [ns] (header stamps or receive times,
-with the fall-backs and counts the reading reports), sorts them and drops repeats;
-:func:`_streams` turns the signals into :class:`~forcesense.io.logs.load.LogStream` objects with
-times [s] relative to the time origin and values in SI (units converted through the
-:class:`~forcesense.io.logs.load.StreamSpec` of :mod:`forcesense.io.bags.mapping`; dq differentiated
-from q where a JointState has no velocities).
+:func:`choose_time` picks each topic's time stamps [ns] (header stamps or receive times, with
+the fall-backs and counts the reading reports), sorts them and drops repeats;
+:func:`topic_streams` turns the signals into :class:`~forcesense.io.logs.LogStream` objects
+with times [s] relative to the time origin and values in SI (units converted through the
+:class:`~forcesense.io.logs.StreamSpec` of :mod:`forcesense.io.bags.mapping`; dq
+differentiated from q where a JointState has no velocities).
 """
 
 from __future__ import annotations
@@ -26,19 +27,27 @@ from typing import Any
 
 import numpy as np
 
-from forcesense.io.bags.decode import _decode_block, _Group, _stamp_ns
+from forcesense.io.bags.decode import DecodedGroup, decode_block, stamp_ns
 from forcesense.io.bags.errors import BagError, BagTypeError, JointNameError
 from forcesense.io.bags.mapping import TopicSpec
-from forcesense.io.bags.source import _Topic
+from forcesense.io.bags.source import TopicInfo
 from forcesense.io.bags.types import FRANKA_STATE, JOINT_STATE, WRENCH, WRENCH_STAMPED
-from forcesense.io.logs.load import SIGNAL_KINDS, LogStream, StreamSpec
+from forcesense.io.logs.spec import SIGNAL_KINDS, StreamSpec
+from forcesense.io.logs.stream import LogStream
+
+__all__ = ["DecodedTopic", "JointOrder", "TopicDecoder", "choose_time", "topic_streams"]
 
 _FRANKA_DEFAULT_FIELDS = {"q": "q", "dq": "dq", "tau": "tau_J"}
 _JOINT_KINDS = ("q", "dq", "ddq", "current", "tau", "tau_cmd")
 
 
-class _Joints:
-    """The model's joint order, fixed up front or taken from the first JointState."""
+class JointOrder:
+    """The model's joint order, fixed up front or taken from the first JointState.
+
+    Attributes:
+        names: the model's joint names in column order (empty until known).
+        joint_map: renames the bag's joint names to the model's (``{bag: model}``).
+    """
 
     def __init__(self, names: Sequence[str], joint_map: Mapping[str, str]) -> None:
         self.names: tuple[str, ...] = tuple(names)
@@ -46,8 +55,15 @@ class _Joints:
 
 
 @dataclass
-class _Decoded:
-    """A topic's messages after decoding (before time selection)."""
+class DecodedTopic:
+    """A topic's messages after decoding (before time selection).
+
+    Attributes:
+        recv: (N,) receive times [ns]. stamp: (N,) header stamps [ns], or None.
+        signals: per signal (N, m) values in the message's units (``position``, ``wrench``,
+            a ``fields`` key, ...).
+        report: what decoding found (counts, frames, the bag's joint names).
+    """
 
     recv: np.ndarray
     stamp: np.ndarray | None
@@ -55,11 +71,19 @@ class _Decoded:
     report: dict[str, Any]
 
 
-class _Decoder:
-    """Decodes one topic's messages block by block into named signals."""
+class TopicDecoder:
+    """Decodes one topic's messages block by block into named signals.
+
+    ``add`` takes each block (raw messages and receive times [ns]), ``finish`` gives the
+    :class:`DecodedTopic`. ``kind`` is ``joint``, ``wrench`` or ``fields``.
+
+    Raises:
+        BagTypeError: a type forcesense cannot read without a ``fields`` table, or a field
+            the messages do not have. JointNameError, BagError: see the module docstring.
+    """
 
     def __init__(
-        self, spec: TopicSpec, info: _Topic, fielddefs: Mapping[str, Any], joints: _Joints,
+        self, spec: TopicSpec, info: TopicInfo, fielddefs: Mapping[str, Any], joints: JointOrder,
         path: str,
     ) -> None:  # fmt: skip
         self.spec, self.info, self.fielddefs, self.joints, self.path = (
@@ -99,13 +123,14 @@ class _Decoder:
                 )
 
     def add(self, raws: Any, recv: Any) -> None:
-        groups, bad = _decode_block(raws, self.msgtype, self.info.fmt, self.fielddefs)
+        """Decode one block: raw messages (a list, or a (k, L) array) and receive times [ns]."""
+        groups, bad = decode_block(raws, self.msgtype, self.info.fmt, self.fielddefs)
         if bad:
             self.report["undecodable_messages"] += len(bad)
             self.report.setdefault("first_undecodable", bad[0][1])
         k = len(raws)
         r = np.asarray(recv, np.int64)
-        outs: list[tuple[_Group, dict[str, np.ndarray]]] = []
+        outs: list[tuple[DecodedGroup, dict[str, np.ndarray]]] = []
         for g in groups:
             o = self._interpret(g)
             if o is not None:
@@ -116,7 +141,7 @@ class _Decoder:
             and bool(np.all(outs[0][0].rows == np.arange(k)))
         ):
             g, o = outs[0]  # the common case: one layout for the whole block, in order
-            self.blocks.append((r, _stamp_ns(g.leaves), o))
+            self.blocks.append((r, stamp_ns(g.leaves), o))
             return
         keep = np.zeros(k, bool)
         stamp = np.zeros(k, np.int64)
@@ -124,7 +149,7 @@ class _Decoder:
         sig: dict[str, np.ndarray] = {}
         for g, out in outs:
             keep[g.rows] = True
-            st = _stamp_ns(g.leaves)
+            st = stamp_ns(g.leaves)
             if st is None:
                 has_stamp = False
             else:
@@ -145,7 +170,7 @@ class _Decoder:
             (r[keep], stamp[keep] if has_stamp else None, {n: v[keep] for n, v in sig.items()})
         )
 
-    def _interpret(self, g: _Group) -> dict[str, np.ndarray] | None:
+    def _interpret(self, g: DecodedGroup) -> dict[str, np.ndarray] | None:
         if self.kind == "joint":
             return self._joint(g)
         if self.kind == "wrench":
@@ -171,7 +196,7 @@ class _Decoder:
             out[name] = sign * leaf.astype(float)
         return out
 
-    def _joint(self, g: _Group) -> dict[str, np.ndarray] | None:
+    def _joint(self, g: DecodedGroup) -> dict[str, np.ndarray] | None:
         raw_names = tuple(g.layout.strings.get("name", ()))
         names = tuple(self.joints.joint_map.get(n, n) for n in raw_names)
         if not self.joints.names:
@@ -228,7 +253,8 @@ class _Decoder:
             )
         return out
 
-    def finish(self) -> _Decoded:
+    def finish(self) -> DecodedTopic:
+        """The topic's messages decoded so far, joined (signals a block lacks are NaN)."""
         recv = np.concatenate([b[0] for b in self.blocks]) if self.blocks else np.zeros(0, int)
         stamps = [b[1] for b in self.blocks]
         stamp = (
@@ -251,13 +277,17 @@ class _Decoder:
             self.report["frame_ids"] = sorted(self.frames)
         if self.bag_names is not None:
             self.report["bag_joint_names"] = list(self.bag_names)
-        return _Decoded(recv, stamp, sig, self.report)
+        return DecodedTopic(recv, stamp, sig, self.report)
 
 
-def _choose_time(
-    spec: TopicSpec, dec: _Decoded, want: str
+def choose_time(
+    spec: TopicSpec, dec: DecodedTopic, want: str
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Time stamps [ns] (sorted, unique) and the matching signal rows of one topic."""
+    """Time stamps [ns] (sorted, unique) and the matching signal rows of one topic.
+
+    ``want`` is ``"header"`` or ``"receive"``; header stamps that are missing or all zero fall
+    back to receive times. What was chosen and dropped goes into ``dec.report``.
+    """
     rep = dec.report
     t = dec.recv
     rep["time_source"] = "receive"
@@ -294,16 +324,24 @@ def _choose_time(
     return t[order], {n: v[order] for n, v in dec.signals.items()}
 
 
-def _streams(
-    d: _Decoder,
-    dec: _Decoded,
+def topic_streams(
+    d: TopicDecoder,
+    dec: DecodedTopic,
     t_ns: np.ndarray,
     sig: Mapping[str, np.ndarray],
     t0: int,
     nv: int,
     path: str,
 ) -> dict[str, LogStream]:
-    """The LogStreams of one topic."""
+    """The LogStreams of one topic (``<key>.<kind>``), times [s] after ``t0`` [ns], values SI.
+
+    ``t_ns`` and ``sig`` are :func:`choose_time`'s, ``nv`` the number of joints, ``path`` the
+    bag for messages.
+
+    Raises:
+        BagError: wrenches in several frames, joint values without joint names or of the
+            wrong width, a wrench field of neither 3 nor 6 values.
+    """
     spec, topic = d.spec, d.spec.topic
     t = (t_ns - t0).astype(np.float64) * 1e-9
     t.setflags(write=False)  # shared by the topic's streams

@@ -1,66 +1,76 @@
 """Where a bag's messages come from: rosbags, the fast MCAP reader, or the scanners.
 
-See :mod:`forcesense.io.bags.read`. A :class:`_Source` lists a bag's topics (:class:`_Topic`:
-type, serialization, message count), the type definitions it knows (rosbags' ``fielddefs``)
-and the damage found, and hands out the raw messages of the wanted topics in blocks
-(``batches``: topic, raw messages, receive times [ns]; at most :data:`_BLOCK` messages per
-topic and block). :func:`_open_source` picks one:
+See :mod:`forcesense.io.bags.read`. A :class:`MessageSource` lists a bag's topics
+(:class:`TopicInfo`: type, serialization, message count), the type definitions it knows
+(rosbags' ``fielddefs``) and the damage found, and hands out the raw messages of the wanted
+topics in blocks (``batches``: topic, raw messages, receive times [ns]; at most 65536 messages
+per topic and block). :func:`open_source` picks one:
 
-* :class:`_RosbagsSource`: rosbags' ``AnyReader`` (ROS 1, sqlite3, compressed MCAP);
-* :class:`_McapSource`: an intact, uncompressed-message MCAP file, opened by rosbags for its
-  topics and then read chunk by chunk with numpy (:func:`_mcap_fast`): consecutive message
-  records of one length become one (k, L) byte array (https://mcap.dev/spec, message record:
-  channel id, sequence, log time [ns], publish time [ns], payload);
-* :class:`_ScanSource`: when rosbags cannot open a bag, forcesense's record scanners
-  (:mod:`forcesense.io.bags.scan`), which read up to the damage and record it.
+* rosbags' ``AnyReader`` (ROS 1, sqlite3, compressed MCAP);
+* an intact, uncompressed-message MCAP file: opened by rosbags for its topics, then read
+  chunk by chunk with numpy (:func:`forcesense.io.bags.mcap.mcap_blocks`);
+* when rosbags cannot open a bag: forcesense's record scanners (:mod:`forcesense.io.bags.scan`,
+  :func:`forcesense.io.bags.mcap.scan_mcap`), which read up to the damage and record it.
 
-A rosbags failure in the middle of reading raises :class:`_Midway`, and the caller reads the
-bag again through the scanners.
+A rosbags failure in the middle of reading raises :class:`MidwayFailure`, and the caller reads
+the bag again through the scanners (``open_source(..., scan=why)``).
 """
 
 from __future__ import annotations
 
 import mmap
 import struct
-import zlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from forcesense.errors import ForcesenseError
+from forcesense.io.bags.backend import import_rosbags
 from forcesense.io.bags.errors import BagDamage, BagError
-from forcesense.io.bags.scan import (
-    _Cut,
-    _decompress_partial,
-    _mcap_chunk,
-    _mcap_records,
-    _scan_mcap,
-    _scan_ros1,
-    _scan_sqlite,
-)
-from forcesense.io.bags.types import _normalize_type, _parse_msgdef, _rosbags
+from forcesense.io.bags.mcap import mcap_blocks, scan_mcap
+from forcesense.io.bags.scan import RecordCut, decompress_partial, scan_ros1, scan_sqlite
+from forcesense.io.bags.types import normalize_type, parse_msgdef
+
+__all__ = ["MessageSource", "MidwayFailure", "TopicInfo", "bag_files", "open_source",
+           "topic_listing"]  # fmt: skip
 
 _BLOCK = 1 << 16
 
 
-class _Midway(Exception):
-    """rosbags failed while iterating a bag (the caller rereads it with the scanner)."""
+class MidwayFailure(ForcesenseError):
+    """rosbags failed while iterating a bag (the caller rereads it with the scanner).
+
+    The message says what rosbags raised; :func:`open_source` takes it as ``scan``.
+    """
 
 
 @dataclass
-class _Topic:
-    """A topic of a bag: its type, serialization and message count."""
+class TopicInfo:
+    """A topic of a bag: its type, serialization and message count.
+
+    Attributes:
+        msgtype: the type (``pkg/msg/Type``; ``"A and B"`` for a topic of several types).
+        fmt: the serialization (``cdr``, ``ros1``, ...).
+        count: the messages it holds (as the bag's index, or the scanner, counts them).
+    """
 
     msgtype: str
     fmt: str
     count: int
 
 
-def _bag_files(path: Path) -> tuple[str, list[Path]]:
-    """The bag's format (``ros1``, ``mcap``, ``sqlite3``) and its data files."""
+def bag_files(path: Path) -> tuple[str, list[Path]]:
+    """The bag's format (``ros1``, ``mcap``, ``sqlite3``) and its data files.
+
+    The files are empty for a folder of file-compressed (``.zstd``) storage files, which only
+    rosbags reads.
+
+    Raises:
+        BagError: no such path, not a bag (the message names the accepted forms), a folder
+            mixing ``.mcap`` and ``.db3`` files.
+    """
     if not path.exists():
         raise BagError(f"{path}: no such file or folder", path=str(path))
     if path.is_dir():
@@ -87,16 +97,25 @@ def _bag_files(path: Path) -> tuple[str, list[Path]]:
     return fmt, [path]
 
 
-class _Source:
-    """Messages of a bag: topics, definitions and an iterator over (topic, time, raw)."""
+class MessageSource:
+    """Messages of a bag: topics, definitions and an iterator over (topic, time, raw).
+
+    Attributes:
+        format: ``ros1``, ``mcap`` or ``sqlite3``.
+        topics: per topic what the bag holds (:class:`TopicInfo`).
+        fielddefs: rosbags' definitions of the types known (the typestore's and the bag's).
+        damage: the breaks found so far (the scanners add them).
+        reader: ``rosbags``, or the scanner and why rosbags could not read the bag.
+    """
 
     format: str
-    topics: dict[str, _Topic]
+    topics: dict[str, TopicInfo]
     fielddefs: dict[str, Any]
     damage: list[BagDamage]
     reader: str
 
     def messages(self, topics: set[str]) -> Iterator[tuple[str, int, Any]]:  # pragma: no cover
+        """(topic, receive time [ns], raw message) of the wanted topics, in the bag's order."""
         raise NotImplementedError
 
     def batches(self, topics: set[str]) -> Iterator[tuple[str, Any, Any]]:
@@ -114,11 +133,11 @@ class _Source:
                 yield topic, raws, ts
 
 
-class _RosbagsSource(_Source):
+class _RosbagsSource(MessageSource):
     """The normal path: rosbags' AnyReader."""
 
     def __init__(self, path: Path, fmt: str, store: Any, stack: ExitStack) -> None:
-        _, highlevel = _rosbags()
+        _, highlevel = import_rosbags()
         self.format, self.damage, self.reader = fmt, [], "rosbags"
         self._reader = highlevel.AnyReader([path], default_typestore=store)
         stack.enter_context(self._reader)
@@ -128,10 +147,10 @@ class _RosbagsSource(_Source):
             ser = "ros1" if fmt == "ros1" else getattr(c.ext, "serialization_format", "cdr")
             t = self.topics.get(c.topic)
             if t is None:
-                self.topics[c.topic] = _Topic(_normalize_type(c.msgtype), ser, c.msgcount)
+                self.topics[c.topic] = TopicInfo(normalize_type(c.msgtype), ser, c.msgcount)
             else:
-                if t.msgtype != _normalize_type(c.msgtype):
-                    t.msgtype = f"{t.msgtype} and {_normalize_type(c.msgtype)}"
+                if t.msgtype != normalize_type(c.msgtype):
+                    t.msgtype = f"{t.msgtype} and {normalize_type(c.msgtype)}"
                 t.count += c.msgcount
 
     def messages(self, topics: set[str]) -> Iterator[tuple[str, int, Any]]:
@@ -145,7 +164,7 @@ class _RosbagsSource(_Source):
             except StopIteration:
                 return
             except Exception as exc:  # any failure inside rosbags: reread with the scanner
-                raise _Midway(f"{type(exc).__name__}: {exc}") from exc
+                raise MidwayFailure(f"{type(exc).__name__}: {exc}") from exc
             yield c.topic, t, raw
 
 
@@ -171,126 +190,20 @@ class _McapSource(_RosbagsSource):
             try:
                 fh = self._stack.enter_context(f.open("rb"))
                 buf = self._stack.enter_context(mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ))
-                yield from _mcap_fast(buf, topics)
-            except (_Cut, ValueError, OSError, struct.error) as exc:
-                why = exc.why if isinstance(exc, _Cut) else str(exc)
-                raise _Midway(f"{f.name}: {why}") from exc
+                yield from mcap_blocks(buf, topics, _BLOCK)
+            except (RecordCut, ValueError, OSError, struct.error) as exc:
+                why = exc.why if isinstance(exc, RecordCut) else str(exc)
+                raise MidwayFailure(f"{f.name}: {why}") from exc
 
 
-_MIN_RUN = 16
 _ZSTD_MAGIC = b"\x28\xb5\x2f\xfd"
 
 
-def _mcap_fast(buf: Any, wanted: set[str]) -> Iterator[tuple[str, Any, Any]]:
-    """(topic, raws, receive times) blocks of an intact MCAP file (see :class:`_McapSource`)."""
-    schemas: dict[int, Any] = {}
-    channels: dict[int, Any] = {}
-    counter: list[Any] = [0, None]
-    arrays: dict[tuple[str, int], tuple[list[np.ndarray], list[np.ndarray], list[int]]] = {}
-    lists: dict[str, tuple[list[Any], list[int]]] = {}
-
-    def flush(final: bool) -> Iterator[tuple[str, Any, Any]]:
-        for key, (parts, times, rows) in arrays.items():
-            if parts and (final or rows[0] >= _BLOCK):
-                yield key[0], np.concatenate(parts), np.concatenate(times)
-                arrays[key] = ([], [], [0])
-        for topic, (raws, ts) in lists.items():
-            if raws and (final or len(raws) >= _BLOCK):
-                yield topic, raws, ts
-                lists[topic] = ([], [])
-
-    def take(events: Iterator[Any]) -> None:
-        for ev in events:
-            if ev[0] == "run":
-                _, cids, times, payload = ev
-                for cid in np.unique(cids):
-                    topic = channels.get(int(cid))
-                    if topic not in wanted:
-                        continue
-                    sel = cids == cid
-                    parts, tt, rows = arrays.setdefault((topic, payload.shape[1]), ([], [], [0]))
-                    parts.append(payload[sel] if not sel.all() else payload)
-                    tt.append(times[sel])
-                    rows[0] += int(sel.sum())
-            elif ev[0] == "msg" and ev[1] in wanted:
-                raws, ts = lists.setdefault(ev[1], ([], []))
-                raws.append(ev[3])
-                ts.append(ev[2])
-
-    for ev in _mcap_records(buf, 8, len(buf), schemas, channels, counter):
-        if ev[0] == "end":
-            break
-        if ev[0] == "chunk":
-            data, crc, comp = _mcap_chunk(buf, ev[2], ev[3])
-            inner = _decompress_partial(data, comp)
-            if crc and zlib.crc32(inner) != crc:
-                raise ValueError(f"chunk at byte {ev[1]}: checksum mismatch")
-            take(_mcap_runs(inner, schemas, channels, counter))
-            yield from flush(False)
-        else:
-            take(iter([ev]))
-    yield from flush(True)
-
-
-def _mcap_runs(
-    data: bytes, schemas: dict[int, Any], channels: dict[int, Any], counter: list[Any]
-) -> Iterator[Any]:
-    """Events of a chunk's records: ``run`` (cids, log times, (k, L) payloads) or ``msg``.
-
-    Consecutive message records of one length make a run; others come one by one.
-    """
-    a = np.frombuffer(data, np.uint8)
-    end, pos = len(data), 0
-    while pos < end:
-        if pos + 9 > end:
-            raise _Cut(pos, "a record header is cut off")
-        op = data[pos]
-        (size,) = struct.unpack_from("<Q", data, pos + 1)
-        stride = 9 + size
-        if pos + stride > end:
-            raise _Cut(pos, f"a record of {size} bytes is cut off")
-        if op != 0x05:
-            yield from _mcap_records(data, pos, pos + stride, schemas, channels, counter)
-            pos += stride
-            continue
-        nxt = pos + stride
-        k = 1
-        if (
-            nxt + 9 <= end
-            and data[nxt] == 0x05
-            and data[nxt + 1 : nxt + 9] == data[pos + 1 : pos + 9]
-        ):
-            kmax = (end - pos) // stride
-            k, win = 1, _MIN_RUN
-            while k < kmax:
-                m = min(kmax, win)
-                rec = a[pos : pos + m * stride].reshape(m, stride)
-                seg = rec[k:m]
-                ok = (seg[:, 0] == 5) & np.all(seg[:, 1:9] == rec[0, 1:9], axis=1)
-                if not ok.all():
-                    k += int(np.argmin(ok))
-                    break
-                k, win = m, win * 4
-        if k < _MIN_RUN:
-            cid, _, log_time = struct.unpack_from("<HIQ", data, pos + 9)
-            counter[0] += 1
-            if cid in channels:
-                yield ("msg", channels[cid], log_time, data[pos + 31 : nxt])
-            pos = nxt
-            continue
-        block = a[pos : pos + k * stride].reshape(k, stride)
-        cids = np.ascontiguousarray(block[:, 9:11]).view("<u2").ravel()
-        times = np.ascontiguousarray(block[:, 15:23]).view("<u8").ravel().astype(np.int64)
-        counter[0] += k
-        yield ("run", cids, times, block[:, 31:])
-        pos += k * stride
-
-
-class _ScanSource(_Source):
+class _ScanSource(MessageSource):
     """The fallback for damaged bags: forcesense's own record scanners."""
 
     def __init__(self, files: list[Path], fmt: str, store: Any, stack: ExitStack, why: str) -> None:
-        typesys, _ = _rosbags()
+        typesys, _ = import_rosbags()
         self.format, self.reader = fmt, f"forcesense scanner (rosbags: {why})"
         self._files = files
         self._stack = stack
@@ -301,13 +214,13 @@ class _ScanSource(_Source):
             for ev in self._events(f, self.damage):
                 if ev[0] == "conn":
                     _, topic, msgtype, fmt_, msgdef, enc = ev
-                    msgtype = _normalize_type(msgtype)
-                    t = self.topics.setdefault(topic, _Topic(msgtype, fmt_, 0))
+                    msgtype = normalize_type(msgtype)
+                    t = self.topics.setdefault(topic, TopicInfo(msgtype, fmt_, 0))
                     if t.msgtype != msgtype:
                         t.msgtype = f"{t.msgtype} and {msgtype}"
                     if msgdef:
                         try:
-                            defs.update(_parse_msgdef(typesys, msgtype, msgdef, enc))
+                            defs.update(parse_msgdef(typesys, msgtype, msgdef, enc))
                         except (
                             Exception
                         ):  # a definition rosbags cannot parse: the known types serve
@@ -318,7 +231,7 @@ class _ScanSource(_Source):
 
     def _events(self, f: Path, damage: list[BagDamage]) -> Iterator[Any]:
         if self.format == "sqlite3":
-            return _scan_sqlite(f, damage)
+            return scan_sqlite(f, damage)
         try:
             fh = self._stack.enter_context(f.open("rb"))
             buf: Any = (
@@ -329,7 +242,7 @@ class _ScanSource(_Source):
         except OSError as exc:
             damage.append(BagDamage(str(f), 0, f"cannot read the file: {exc}", 0))
             return iter(())
-        scan = _scan_ros1 if self.format == "ros1" else _scan_mcap
+        scan = scan_ros1 if self.format == "ros1" else scan_mcap
         return scan(buf, str(f), damage)
 
     def messages(self, topics: set[str]) -> Iterator[tuple[str, int, Any]]:
@@ -339,15 +252,27 @@ class _ScanSource(_Source):
                     raw = ev[3]
                     if raw[:4] == _ZSTD_MAGIC:  # rosbag2's per-message compression
                         try:
-                            raw = _decompress_partial(bytes(raw), "zstd")
+                            raw = decompress_partial(bytes(raw), "zstd")
                         except Exception:  # not compressed after all: the decoder decides
                             raw = ev[3]
                     yield ev[1], ev[2], raw
 
 
-def _open_source(path: Path, store: Any, stack: ExitStack, *, scan: str | None = None) -> _Source:
-    """The bag's messages through rosbags, or through the scanner when rosbags fails."""
-    fmt, files = _bag_files(path)
+def open_source(
+    path: Path, store: Any, stack: ExitStack, *, scan: str | None = None
+) -> MessageSource:
+    """The bag's messages through rosbags, or through the scanner when rosbags fails.
+
+    Args:
+        path: the bag (a file or a ROS 2 bag folder).
+        store: the rosbags typestore (:func:`~forcesense.io.bags.types.typestore`).
+        stack: closes the files when it exits.
+        scan: read with the scanner, for this reason (a :class:`MidwayFailure`'s message).
+
+    Raises:
+        BagError: not a bag, or a compressed bag that rosbags cannot read.
+    """
+    fmt, files = bag_files(path)
     if scan is None:
         try:
             if fmt == "mcap" and files:
@@ -363,3 +288,11 @@ def _open_source(path: Path, store: Any, stack: ExitStack, *, scan: str | None =
             path=str(path),
         )
     return _ScanSource(files, fmt, store, stack, scan)
+
+
+def topic_listing(topics: Mapping[str, TopicInfo]) -> str:
+    """The topics for a message: ``"/arm (sensor_msgs/msg/JointState, 700 messages); ..."``."""
+    return (
+        "; ".join(f"{k} ({v.msgtype}, {v.count} messages)" for k, v in sorted(topics.items()))
+        or "no topics"
+    )

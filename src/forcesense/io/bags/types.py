@@ -4,7 +4,7 @@ See :mod:`forcesense.io.bags.read`. This module holds
 
 * the type names forcesense interprets (``sensor_msgs/msg/JointState``,
   ``geometry_msgs/msg/WrenchStamped`` and ``Wrench``, ``franka_msgs/msg/FrankaState``), always
-  in the ROS 2 spelling ``pkg/msg/Type`` (:func:`_normalize_type` turns ROS 1's ``pkg/Type``
+  in the ROS 2 spelling ``pkg/msg/Type`` (:func:`normalize_type` turns ROS 1's ``pkg/Type``
   into it);
 * :data:`FRANKA_STATE_MSG` and :data:`FRANKA_ERRORS_MSG`, the ``.msg`` definitions of
   ``franka_msgs/FrankaState`` and ``franka_msgs/Errors`` from frankaemika/franka_ros (commit
@@ -13,11 +13,11 @@ See :mod:`forcesense.io.bags.read`. This module holds
   that do not embed them, and
   :data:`PANDA_JOINTS`, franka_ros' joint names (FrankaState names none);
 * :func:`typestore`, a rosbags typestore (``rosbags.typesys``: ROS 1 Noetic or ROS 2 Humble
-  types) with those definitions and any given ones, and :func:`_parse_msgdef`, which reads
+  types) with those definitions and any given ones, and :func:`parse_msgdef`, which reads
   the definitions a bag embeds (``.msg`` text, or rosbag2's concatenated IDL).
 
-rosbags (https://gitlab.com/ternaris/rosbags, ``pip install 'forcesense[ros]'``) is imported
-on first use (:func:`_rosbags`), so that forcesense imports without it.
+rosbags is imported on first use (:mod:`forcesense.io.bags.backend`), so that forcesense
+imports without it.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from forcesense.errors import MissingDependencyError
+from forcesense.io.bags.backend import import_rosbags
 from forcesense.io.bags.errors import BagTypeError
 
 __all__ = [
@@ -37,6 +37,8 @@ __all__ = [
     "PANDA_JOINTS",
     "WRENCH",
     "WRENCH_STAMPED",
+    "normalize_type",
+    "parse_msgdef",
     "typestore",
 ]
 
@@ -120,16 +122,6 @@ FRANKA_ERRORS_MSG = "".join(
 PANDA_JOINTS = tuple(f"panda_joint{k}" for k in range(1, 8))
 
 
-def _rosbags() -> Any:
-    """The rosbags modules this module uses, imported on first use."""
-    try:
-        import rosbags.highlevel as highlevel
-        import rosbags.typesys as typesys
-    except ImportError:  # pragma: no cover - exercised without the extra only
-        raise MissingDependencyError("rosbags", "ros") from None
-    return typesys, highlevel
-
-
 def typestore(ros: int = 2, extra_types: Mapping[str, str] | None = None) -> Any:
     """A rosbags typestore with the standard types, Franka's state (ROS 1) and ``extra_types``.
 
@@ -141,14 +133,14 @@ def typestore(ros: int = 2, extra_types: Mapping[str, str] | None = None) -> Any
         MissingDependencyError: rosbags is not installed.
         BagTypeError: a definition in ``extra_types`` does not parse.
     """
-    typesys, _ = _rosbags()
+    typesys, _ = import_rosbags()
     store = typesys.get_typestore(
         typesys.Stores.ROS1_NOETIC if ros == 1 else typesys.Stores.ROS2_HUMBLE
     )
     defs: dict[str, str] = {}
     if ros == 1:
         defs = {FRANKA_ERRORS: FRANKA_ERRORS_MSG, FRANKA_STATE: FRANKA_STATE_MSG}
-    defs.update({_normalize_type(k): v for k, v in (extra_types or {}).items()})
+    defs.update({normalize_type(k): v for k, v in (extra_types or {}).items()})
     typs: dict[str, Any] = {}
     for name, text in defs.items():
         try:
@@ -161,14 +153,25 @@ def typestore(ros: int = 2, extra_types: Mapping[str, str] | None = None) -> Any
     return store
 
 
-def _normalize_type(name: str) -> str:
-    """``pkg/Type`` (ROS 1) → ``pkg/msg/Type``."""
+def normalize_type(name: str) -> str:
+    """A message type name in the ROS 2 spelling: ``pkg/Type`` (ROS 1) → ``pkg/msg/Type``."""
     parts = name.strip().split("/")
     return f"{parts[0]}/msg/{parts[1]}" if len(parts) == 2 else name.strip()
 
 
-def _parse_msgdef(typesys: Any, msgtype: str, text: str, enc: str) -> dict[str, Any]:
-    """Type definitions from a message definition text (``msg`` or ``idl``)."""
+def parse_msgdef(typesys: Any, msgtype: str, text: str, enc: str) -> dict[str, Any]:
+    """The type definitions a bag embeds for ``msgtype``, parsed by rosbags.
+
+    Args:
+        typesys: the ``rosbags.typesys`` module (from :mod:`forcesense.io.bags.backend`).
+        msgtype: the type the definition is of (``pkg/msg/Type``).
+        text: the definition: ``.msg`` text (with its dependencies), or rosbag2's concatenated
+            IDL (parts separated by a line of 80 ``=`` and an ``IDL: `` line).
+        enc: ``"msg"`` or ``"idl"``.
+
+    Returns:
+        ``{type name: rosbags definition}`` of the type and the types it uses.
+    """
     if enc == "idl":
         sep = "=" * 80 + "\n"
         typs: dict[str, Any] = {}

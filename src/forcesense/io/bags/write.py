@@ -37,8 +37,9 @@ from numpy.typing import ArrayLike
 
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError, ShapeError
-from forcesense.io.bags.decode import _layout
-from forcesense.io.bags.types import JOINT_STATE, WRENCH_STAMPED, _rosbags, typestore
+from forcesense.io.bags.backend import import_rosbags
+from forcesense.io.bags.decode import message_layout
+from forcesense.io.bags.types import JOINT_STATE, WRENCH_STAMPED, typestore
 from forcesense.recording import Recording, check_timestamps
 
 __all__ = [
@@ -228,7 +229,7 @@ def encode_messages(
         if ros == 1
         else store.serialize_cdr(template, msgtype)
     )
-    lay = _layout(store.fielddefs, msgtype, raw, fmt)
+    lay = message_layout(store.fielddefs, msgtype, raw, fmt)
     n = len(next(iter(values.values())))
     rows = np.tile(np.frombuffer(raw, np.uint8), (n, 1))
     for path, val in values.items():
@@ -363,7 +364,7 @@ def _write_ros2(
 ) -> None:  # fmt: skip
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    _rosbags()
+    import_rosbags()
     plugin = StoragePlugin.MCAP if kind == "mcap" else StoragePlugin.SQLITE3
     encoded = _encoded(store, topics, stamps, 2)
     with Writer(folder, version=8, storage_plugin=plugin) as writer:
@@ -380,7 +381,7 @@ def _write_ros1(
 ) -> None:  # fmt: skip
     from rosbags.rosbag1 import Writer
 
-    _rosbags()
+    import_rosbags()
     encoded = _encoded(store, topics, stamps, 1)
     with Writer(path) as writer:
         conns = [

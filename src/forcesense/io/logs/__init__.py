@@ -1,38 +1,51 @@
-"""Robot logs (CSV) into recordings: mappings, damaged files, clocks and gaps (see :mod:`.load`)."""
+"""Robot logs (CSV) into recordings: mappings, damaged files, clocks, gaps: the log tools' face.
+
+``from forcesense.io.logs import read_log, bundled_mapping``. What reading does is in
+:mod:`.read` (layouts, the pipeline), the policy on damaged files in :mod:`.load`, the mapping
+format in :mod:`.mapping`. This face re-exports the public names of :mod:`.spec`,
+:mod:`.mapping`, :mod:`.stream`, :mod:`.load`, :mod:`.clock`, :mod:`.report`, :mod:`.align` and
+:mod:`.read`; :mod:`.textfile` and :mod:`.columns` (splitting a file, finding columns) have
+public names for their siblings, imported from their modules. ``load_recording`` (0.1) is now
+:func:`read_log`; the old name raises an error that says so.
+"""
 
 from __future__ import annotations
 
-from forcesense.io.logs.load import (
+from forcesense._moved import moved_name
+from forcesense.io.logs.align import AlignedLog, align_streams
+from forcesense.io.logs.clock import ClockOffset, estimate_clock_offset, stream_feature
+from forcesense.io.logs.load import load_log
+from forcesense.io.logs.mapping import (
     FORMAT,
-    PLAUSIBLE_MAX_ABS,
-    PLAUSIBLE_RATE,
-    SIGNAL_KINDS,
     VERSION,
-    AlignedLog,
-    ClockOffset,
-    Gap,
     LogMapping,
-    LogReport,
-    LogStream,
-    StreamReport,
-    StreamSpec,
-    align_streams,
     bundled_mapping,
     bundled_mappings,
-    estimate_clock_offset,
-    load_log,
-    load_recording,
     mapping_from_dict,
     read_mapping_toml,
     resolve_mapping,
-    stream_feature,
 )
+from forcesense.io.logs.read import read_log
+from forcesense.io.logs.report import Gap, LogReport, StreamReport
+from forcesense.io.logs.spec import (
+    DELIMITERS,
+    JOINT_KINDS,
+    PLAUSIBLE_MAX_ABS,
+    PLAUSIBLE_RATE,
+    SIGNAL_KINDS,
+    TIME_UNITS,
+    WRENCH_KINDS,
+    StreamSpec,
+)
+from forcesense.io.logs.stream import LogStream
 
 __all__ = [
     "AlignedLog",
     "ClockOffset",
+    "DELIMITERS",
     "FORMAT",
     "Gap",
+    "JOINT_KINDS",
     "LogMapping",
     "LogReport",
     "LogStream",
@@ -41,15 +54,27 @@ __all__ = [
     "SIGNAL_KINDS",
     "StreamReport",
     "StreamSpec",
+    "TIME_UNITS",
     "VERSION",
+    "WRENCH_KINDS",
     "align_streams",
     "bundled_mapping",
     "bundled_mappings",
     "estimate_clock_offset",
     "load_log",
-    "load_recording",
     "mapping_from_dict",
+    "read_log",
     "read_mapping_toml",
     "resolve_mapping",
     "stream_feature",
 ]
+
+
+_RENAMED = {"load_recording": "read_log"}
+
+
+def __getattr__(name: str) -> object:
+    """``load_recording`` (0.1) was renamed ``read_log``: say so."""
+    if name in _RENAMED:
+        raise moved_name(__name__, name, _RENAMED)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

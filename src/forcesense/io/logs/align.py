@@ -1,15 +1,18 @@
-"""Putting log streams on one time base: clock offsets, gaps, and the structured report.
+"""Putting log streams on one time base: :func:`align_streams` and the :class:`AlignedLog`.
 
-See :mod:`forcesense.io.logs.load`; this module holds :func:`align_streams`, :class:`AlignedLog`,
-:func:`estimate_clock_offset` and the report types :class:`Gap`, :class:`StreamReport` and
-:class:`LogReport`.
+See :mod:`forcesense.io.logs.read`. :func:`align_streams` interpolates streams (from one or
+several logs, or a bag's topics) onto the reference stream's stamps (or given ones), with
+clock offsets given, found by :func:`~forcesense.io.logs.load.load_log` (start-time files), or
+estimated by cross-correlation (:mod:`forcesense.io.logs.clock`), and reports gaps (never
+interpolated across); :meth:`AlignedLog.to_recording` builds the recording and
+:attr:`AlignedLog.report` the :class:`~forcesense.io.logs.report.LogReport`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -17,47 +20,13 @@ from numpy.typing import ArrayLike
 
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError
-from forcesense.io.logs.mapping import WRENCH_KINDS, StreamSpec
-from forcesense.io.logs.read import LogStream
+from forcesense.io.logs.clock import ClockOffset, estimate_clock_offset, stream_feature
+from forcesense.io.logs.report import Gap, LogReport, StreamReport
+from forcesense.io.logs.spec import StreamSpec
+from forcesense.io.logs.stream import LogStream
 from forcesense.recording import Recording, RecordingError, check_timestamps
 
-__all__ = [
-    "AlignedLog",
-    "ClockOffset",
-    "Gap",
-    "LogReport",
-    "StreamReport",
-    "align_streams",
-    "estimate_clock_offset",
-    "stream_feature",
-]
-
-
-# ------------------------------------------------------------------------------ offsets
-@dataclass(frozen=True, eq=False)
-class ClockOffset:
-    """A clock offset found by cross-correlation.
-
-    Attributes:
-        offset: the offset [s] to add to the stream's time stamps (file clock) so that its
-            signal best matches the reference signal.
-        correlation: Pearson correlation at that offset [-].
-        initial: the offset the search started from [s] (e.g. from start-time files).
-        lags: (L,) offsets searched [s]. correlations: (L,) the correlation at each.
-        n_samples: reference samples that overlapped at the best offset.
-    """
-
-    offset: float
-    correlation: float
-    initial: float
-    lags: FloatArray
-    correlations: FloatArray
-    n_samples: int
-
-    @property
-    def refinement(self) -> float:
-        """The change from the initial offset, ``offset − initial`` [s]."""
-        return self.offset - self.initial
+__all__ = ["AlignedLog", "align_streams"]
 
 
 def _interp(t_new: FloatArray, t: FloatArray, x: FloatArray, how: str) -> FloatArray:
@@ -74,239 +43,6 @@ def _interp(t_new: FloatArray, t: FloatArray, x: FloatArray, how: str) -> FloatA
     return x[idx]
 
 
-def estimate_clock_offset(
-    t_ref: ArrayLike,
-    x_ref: ArrayLike,
-    t: ArrayLike,
-    x: ArrayLike,
-    *,
-    initial: float = 0.0,
-    max_lag: float = 0.25,
-    step: float | None = None,
-    min_overlap: float = 0.5,
-) -> ClockOffset:
-    """Find the offset d [s] with ``x(t_ref − d) ≈ x_ref(t_ref)`` by cross-correlation.
-
-    The stream (t, x) is linearly interpolated at ``t_ref − d`` for d on a grid from
-    ``initial − max_lag`` to ``initial + max_lag`` (spacing ``step``, default a tenth of the
-    finer median sample interval), the Pearson correlation with ``x_ref`` is computed over
-    the overlapping samples, and the best grid point is refined by a parabola through it and
-    its neighbours. Adding d to the stream's stamps puts it on the reference clock. A delay
-    of the signal itself (a filter, a control loop) is indistinguishable from a clock offset:
-    correlate signals with the same dynamics (e.g. a raw measurement against a zero-phase
-    estimate).
-
-    Args:
-        t_ref: (N,) reference time stamps [s].
-        x_ref: (N,) a scalar signal at ``t_ref``.
-        t: (M,) the stream's time stamps [s] (its file clock; with an offset already applied,
-            search around ``initial = 0``).
-        x: (M,) the stream's scalar signal.
-        initial: centre of the search [s].
-        max_lag: half-width of the search [s].
-        step: grid spacing [s].
-        min_overlap: smallest fraction of reference samples that must overlap [-].
-
-    Raises:
-        ShapeError: mismatched lengths. NonFiniteError: NaN/Inf.
-        InputError: a signal that does not vary, or no overlap in the search window.
-    """
-    tr = as_float_array(t_ref, "t_ref", ndim=1)
-    xr = as_float_array(x_ref, "x_ref", shape=(len(tr),))
-    ts = as_float_array(t, "t", ndim=1)
-    xs = as_float_array(x, "x", shape=(len(ts),))
-    check_timestamps(tr, "t_ref")
-    check_timestamps(ts, "t")
-    if not (math.isfinite(max_lag) and max_lag > 0):
-        raise InputError("max_lag must be positive [s]", field="max_lag")
-    if np.ptp(xr) == 0 or np.ptp(xs) == 0:
-        raise InputError(
-            "a signal to correlate is constant: choose an interval where the signal changes "
-            "(a contact, a motion)",
-            field="x",
-        )
-    if step is None:
-        step = 0.1 * min(float(np.median(np.diff(tr))), float(np.median(np.diff(ts))))
-    lags = initial + np.arange(-max_lag, max_lag + 0.5 * step, step)
-    corr = np.full(len(lags), np.nan)
-    counts = np.zeros(len(lags), int)
-    for k, d in enumerate(lags):
-        tq = tr - d
-        inside = (tq >= ts[0]) & (tq <= ts[-1])
-        counts[k] = int(inside.sum())
-        if counts[k] < max(3, min_overlap * len(tr)):
-            continue
-        a, b = xr[inside], np.interp(tq[inside], ts, xs)
-        sa, sb = a.std(), b.std()
-        if sa > 0 and sb > 0:
-            corr[k] = float(np.mean((a - a.mean()) * (b - b.mean())) / (sa * sb))
-    if not np.any(np.isfinite(corr)):
-        raise InputError(
-            f"the signals do not overlap enough within ±{max_lag:g} s of {initial:g} s; widen "
-            "max_lag or check the clocks",
-            field="t",
-        )
-    k = int(np.nanargmax(corr))
-    best = float(lags[k])
-    if 0 < k < len(lags) - 1 and np.isfinite(corr[k - 1]) and np.isfinite(corr[k + 1]):
-        den = corr[k - 1] - 2 * corr[k] + corr[k + 1]
-        if den < 0:
-            best += float(0.5 * (corr[k - 1] - corr[k + 1]) / den * step)
-    for a in (lags, corr):
-        a.setflags(write=False)
-    return ClockOffset(best, float(corr[k]), float(initial), lags, corr, int(counts[k]))
-
-
-def stream_feature(stream: LogStream) -> FloatArray:
-    """(N,) the scalar a stream is cross-correlated by: the norm of its change from its median.
-
-    For wrench kinds only the force columns count (forces and torques have different units).
-    """
-    v = stream.values[:, :3] if stream.kind in WRENCH_KINDS else stream.values
-    return np.asarray(np.linalg.norm(v - np.median(v, axis=0), axis=1))
-
-
-# ------------------------------------------------------------------------------ report
-@dataclass(frozen=True)
-class Gap:
-    """An interval of the common time base a stream does not cover.
-
-    Attributes:
-        start: last covered time before the gap [s] (common clock).
-        end: first covered time after it [s].
-        missing: samples missing at the stream's median interval (an estimate).
-        reason: ``"missing_samples"`` (the stream's stamps jump), ``"dropped_rows"`` (rows
-            dropped for NaN values), ``"before_start"`` or ``"after_end"`` (the time base
-            extends beyond the stream).
-    """
-
-    start: float
-    end: float
-    missing: int
-    reason: str
-
-
-@dataclass(frozen=True)
-class StreamReport:
-    """What reading and aligning found in one stream.
-
-    Attributes:
-        name, kind, file: the stream, its signal kind and its file.
-        rows: rows read (after dropping). rate: median sample rate [Hz].
-        offset: clock offset applied [s]. offset_source: where it came from.
-        correlation: Pearson correlation of an estimated offset, or None.
-        coverage: fraction of the common time base where the stream is valid [-].
-        gaps: the intervals it does not cover.
-        duplicate_lines: lines dropped as repeated time stamps (duplicates = "drop").
-        repeated_rows: rows whose values repeat the previous row's (kept unless dropped).
-        malformed_lines: lines dropped as malformed (max_bad_fraction).
-        nan_lines: lines dropped for NaN/Inf values (nan = "drop").
-        truncated_at_line: first line of a damaged end that was cut off, or None.
-        truncated_last_line: the last line had no final newline and was dropped.
-    """
-
-    name: str
-    kind: str
-    file: str
-    rows: int
-    rate: float
-    offset: float
-    offset_source: str
-    correlation: float | None
-    coverage: float
-    gaps: tuple[Gap, ...]
-    duplicate_lines: tuple[int, ...]
-    repeated_rows: int
-    malformed_lines: tuple[int, ...]
-    nan_lines: tuple[int, ...]
-    truncated_at_line: int | None
-    truncated_last_line: bool
-
-    @property
-    def problems(self) -> list[str]:
-        """One line per defect found (empty when the stream is clean)."""
-        out = []
-        if self.truncated_at_line is not None:
-            out.append(f"damaged from line {self.truncated_at_line} on: the rest was not read")
-        if self.truncated_last_line:
-            out.append("last line cut off (no final newline): dropped")
-        for what, lines in (
-            ("malformed", self.malformed_lines),
-            ("NaN/Inf", self.nan_lines),
-            ("duplicate time stamp", self.duplicate_lines),
-        ):
-            if lines:
-                shown = ", ".join(map(str, lines[:5])) + (", ..." if len(lines) > 5 else "")
-                out.append(f"{len(lines)} {what} line(s) dropped (line {shown})")
-        inner = [g for g in self.gaps if g.reason in ("missing_samples", "dropped_rows")]
-        if inner:
-            worst = max(inner, key=lambda g: g.end - g.start)
-            out.append(
-                f"{len(inner)} gap(s), {sum(g.missing for g in inner)} samples missing; "
-                f"longest {worst.end - worst.start:.4g} s from t = {worst.start:.6g} s"
-            )
-        if self.coverage < 1.0:
-            out.append(f"covers {100 * self.coverage:.1f} % of the time base")
-        return out
-
-
-@dataclass(frozen=True)
-class LogReport:
-    """The report of an aligned log: per stream what reading and aligning found.
-
-    Attributes:
-        streams: per stream its :class:`StreamReport`.
-        reference: the reference stream, or None for an explicit time base.
-        n_samples: length of the common time base. t_start, t_end: its span [s].
-    """
-
-    streams: dict[str, StreamReport]
-    reference: str | None
-    n_samples: int
-    t_start: float
-    t_end: float
-
-    @property
-    def ok(self) -> bool:
-        """No stream has a defect."""
-        return not any(s.problems for s in self.streams.values())
-
-    def summary(self) -> str:
-        """A few lines for people: one per stream, its rate, offset and problems."""
-        lines = [
-            f"{self.n_samples} samples from {self.t_start:.6g} s to {self.t_end:.6g} s "
-            f"(reference: {self.reference or 'given time stamps'})"
-        ]
-        for s in self.streams.values():
-            corr = "" if s.correlation is None else f", correlation {s.correlation:.3f}"
-            lines.append(
-                f"  {s.name} ({s.kind}, {s.file}): {s.rows} rows at {s.rate:.4g} Hz, offset "
-                f"{s.offset:+.6g} s ({s.offset_source}{corr})"
-            )
-            lines += [f"    - {p}" for p in s.problems]
-        return "\n".join(lines)
-
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready dict (for ``Recording.metadata``)."""
-        return {
-            "reference": self.reference,
-            "n_samples": self.n_samples,
-            "t_start": self.t_start,
-            "t_end": self.t_end,
-            "streams": {n: _lists(asdict(s)) for n, s in self.streams.items()},
-        }
-
-
-def _lists(v: Any) -> Any:
-    """Tuples to lists, recursively (the form JSON gives back)."""
-    if isinstance(v, dict):
-        return {k: _lists(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_lists(x) for x in v]
-    return v
-
-
-# ------------------------------------------------------------------------------ aligned
 @dataclass(frozen=True, eq=False)
 class AlignedLog:
     """Streams interpolated onto one time base (read-only arrays).

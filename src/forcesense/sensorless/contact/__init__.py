@@ -1,13 +1,16 @@
 """Where and how hard the robot is touched: contact wrenches, observability, localization, tracking.
 
-From an external joint torque τ_ext = J_cᵀ·W: the wrench at a known point (:mod:`.wrench`, with
-the observability of each axis, :mod:`.observability`), the contact point on the link meshes
-(:mod:`.localization`, two contacts in :mod:`.multicontact`), and a contact followed over time
-(:mod:`.tracking`).
+From an external joint torque τ_ext = J_cᵀ·W: the wrench at a known point (:mod:`.wrench`,
+which builds the problem; :mod:`.solve`, the damped least-squares solve and its result; the
+observability of each axis, :mod:`.observability`; the torque noise model, :mod:`.noise`),
+the contact point on the link meshes (:mod:`.localization`, two contacts in
+:mod:`.multicontact` with its pair search in :mod:`.pairs`), and a contact followed over time
+(:mod:`.tracking`, its particles in :mod:`.particles`).
 """
 
 from __future__ import annotations
 
+from forcesense._moved import moved_name
 from forcesense.sensorless.contact.localization import (
     DEFAULT_BASE_NOISE,
     DEFAULT_CLEARANCE,
@@ -21,24 +24,25 @@ from forcesense.sensorless.contact.localization import (
 )
 from forcesense.sensorless.contact.multicontact import (
     TWO_CONTACT_PARAMETERS,
-    ContactEstimate,
+    LocalizedContact,
     TwoContactFit,
     TwoContactLocalization,
     localize_two_contacts,
 )
+from forcesense.sensorless.contact.noise import noise_cov
 from forcesense.sensorless.contact.observability import (
-    ADAPTIVE_WINDOW,
     AXES,
-    DEFAULT_DAMPING,
     DEFAULT_RTOL,
-    ContactWrenchEstimate,
     ObservabilityReport,
     analyze_observability,
-    damping_value,
     describe_direction,
-    noise_cov,
     padded_svd,
-    point_mesh_distance,
+)
+from forcesense.sensorless.contact.solve import (
+    ADAPTIVE_WINDOW,
+    DEFAULT_DAMPING,
+    ContactWrenchEstimate,
+    damping_value,
     solver_setup,
 )
 from forcesense.sensorless.contact.tracking import (
@@ -62,7 +66,6 @@ from forcesense.sensorless.contact.wrench import (
 __all__ = [
     "ADAPTIVE_WINDOW",
     "AXES",
-    "ContactEstimate",
     "ContactLocalization",
     "ContactLocalizer",
     "ContactProblem",
@@ -77,6 +80,7 @@ __all__ = [
     "EndEffectorWrench",
     "LinkFit",
     "LinkSurfaceSamples",
+    "LocalizedContact",
     "ObservabilityReport",
     "SURFACE_TOL",
     "SurfaceSampling",
@@ -97,7 +101,18 @@ __all__ = [
     "localize_two_contacts",
     "noise_cov",
     "padded_svd",
-    "point_mesh_distance",
     "solve_contact_problem",
     "solver_setup",
 ]
+
+# renamed or moved out of this face in 0.2.0
+_RENAMED = {
+    "ContactEstimate": "LocalizedContact",
+    "point_mesh_distance": "forcesense.robot.meshes.point_mesh_distance",
+}
+
+
+def __getattr__(name: str) -> object:
+    if name in _RENAMED:
+        raise moved_name(__name__, name, _RENAMED)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -19,61 +19,55 @@ A component of the wrench (fx ... mz) is unobservable when the blind subspace ha
 that meet at the shoulder (the joint-2 origin), so a force on them along the line through that
 point gives τ_ext = 0: the report lists that line as "force along [...] (world)".
 
-The solver shared by :mod:`.contact`'s batch functions and its streaming estimator lives here
-too, with what it returns (:class:`ContactWrenchEstimate`), the damping rule
-(:func:`damping_value`) and the point-to-mesh distance that checks a contact point lies on its
-link (:func:`point_mesh_distance`). Well-conditioned problems skip the SVD: a trace bound
-(σ_min² ≥ 1/tr((J·Jᵀ + λI)⁻¹) − λ, σ_max² ≤ tr(J·Jᵀ)) proves both criteria pass; the SVD runs
-only when the bound cannot, and then decides exactly.
+The damped least-squares solve that uses this analysis is :mod:`.solve`; the torque noise
+model (Σ_τ) is :mod:`.noise`.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
-from functools import cached_property
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forcesense._validate import FloatArray
-from forcesense.errors import InputError, ObservabilityError
-from forcesense.spatial import Wrench
+from forcesense._moved import moved_name
+from forcesense._validate import FloatArray, readonly
+from forcesense.errors import ObservabilityError
 
 __all__ = [
-    "ADAPTIVE_WINDOW",
     "AXES",
-    "ContactWrenchEstimate",
-    "DEFAULT_DAMPING",
     "DEFAULT_RTOL",
+    "NULL_TOL",
+    "BoolArray",
     "ObservabilityReport",
     "analyze_observability",
-    "damping_value",
     "describe_direction",
-    "noise_cov",
+    "observable_components",
     "padded_svd",
-    "point_mesh_distance",
-    "solver_setup",
 ]
 
 AXES = ("fx", "fy", "fz", "mx", "my", "mz")
 DEFAULT_RTOL = 1e-2
-DEFAULT_DAMPING = 1e-6
-ADAPTIVE_WINDOW = 0.1
-_NULL_TOL = 1e-6
+NULL_TOL = 1e-6
+"""A component is blind when the blind subspace weighs more than this on it [-]."""
 BoolArray = NDArray[np.bool_]
-Damping = float | str
+
+# names that moved to other modules in 0.2.0
+_MOVED = {
+    "ADAPTIVE_WINDOW": "forcesense.sensorless.contact.solve.ADAPTIVE_WINDOW",
+    "DEFAULT_DAMPING": "forcesense.sensorless.contact.solve.DEFAULT_DAMPING",
+    "ContactWrenchEstimate": "forcesense.sensorless.contact.solve.ContactWrenchEstimate",
+    "damping_value": "forcesense.sensorless.contact.solve.damping_value",
+    "solver_setup": "forcesense.sensorless.contact.solve.solver_setup",
+    "noise_cov": "forcesense.sensorless.contact.noise.noise_cov",
+    "point_mesh_distance": "forcesense.robot.meshes.point_mesh_distance",
+}
 
 
-def _ro(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
-
-
-def noise_cov(noise: FloatArray | None) -> FloatArray | None:
-    """Σ_τ (nv, nv) from a (nv,) std [N·m] or a (nv, nv) covariance [N²·m²]; None stays None."""
-    return None if noise is None else (noise if noise.ndim == 2 else np.diag(noise**2))
+def __getattr__(name: str) -> object:
+    if name in _MOVED:
+        raise moved_name(__name__, name, _MOVED)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _fmt(v: FloatArray) -> str:
@@ -225,13 +219,26 @@ def analyze_observability(
         "rank" if r else ("noise" if b else "") for r, b in zip(rank_bad, bad, strict=True)
     )
     directions = _embed(model, U.T)
-    comp = np.ones(6, dtype=bool)
-    if bad.any():
-        comp = np.sqrt((directions[bad] ** 2).sum(axis=0)) <= _NULL_TOL
+    comp = observable_components(directions[bad])
     return ObservabilityReport(
-        link, _ro(model.copy()), _ro(s.copy()), _ro(directions), _ro(std), _ro(bad), reasons,
-        _ro(comp), float(rtol), max_std,
+        link, readonly(model, copy=True), readonly(s, copy=True), readonly(directions),
+        readonly(std), readonly(bad), reasons, readonly(comp), float(rtol), max_std,
     )  # fmt: skip
+
+
+def observable_components(blind_directions: FloatArray) -> BoolArray:
+    """(6,) bool: the components [fx fy fz mx my mz] on which no blind direction weighs.
+
+    Args:
+        blind_directions: (r, 6) the unobservable directions (rows, unit, in the axes the
+            components are read in); r = 0: every component is observable.
+
+    A component is blind when the blind subspace's weight on it, sqrt(Σ_i u_i[c]²), exceeds
+    :data:`NULL_TOL`.
+    """
+    if not len(blind_directions):
+        return np.ones(6, dtype=bool)
+    return np.sqrt((blind_directions**2).sum(axis=0)) <= NULL_TOL
 
 
 def padded_svd(J: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -245,282 +252,3 @@ def padded_svd(J: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         s = np.concatenate([s, np.zeros(k - nv)])
         Vt = np.vstack([Vt, np.zeros((k - nv, nv))])
     return U, s, Vt[:k]
-
-
-def damping_value(damping: float | str, s: FloatArray) -> float:
-    """The damping λ added to J·Jᵀ for singular values ``s`` (descending).
-
-    Args:
-        damping: a fixed λ ≥ 0 [m² for force rows] (default :data:`DEFAULT_DAMPING` = 1e-6), or
-            ``"adaptive"``: λ = λ₀ + max(ε² − σ_min², 0) with λ₀ = :data:`DEFAULT_DAMPING` and
-            ε = :data:`ADAPTIVE_WINDOW`·σ_max (0.1·σ_max), the classic damping that grows
-            smoothly from λ₀ to λ₀ + ε² as σ_min falls from ε to 0 (Nakamura & Hanafusa 1986;
-            Chiaverini 1997), so a near-singular direction is damped, not amplified.
-        s: the singular values of J, descending.
-
-    Raises:
-        InputError: a negative or unknown damping.
-    """
-    if isinstance(damping, str):
-        if damping != "adaptive":
-            raise InputError(
-                f"damping must be a number >= 0 or 'adaptive', got {damping!r}", field="damping"
-            )
-        eps = ADAPTIVE_WINDOW * float(s[0]) if len(s) else 0.0
-        smin = float(s[-1]) if len(s) else 0.0
-        return DEFAULT_DAMPING + max(eps * eps - smin * smin, 0.0)
-    lam = float(damping)
-    if not np.isfinite(lam) or lam < 0:
-        raise InputError(f"damping must be finite and >= 0, got {damping!r}", field="damping")
-    return lam
-
-
-def point_mesh_distance(point: FloatArray, vertices: FloatArray, faces: np.ndarray) -> float:
-    """Distance [m] from a point to a triangle mesh (all triangles at once, vectorized).
-
-    Per triangle: the distance to its plane when the projection falls inside it, else the
-    distance to the nearest of its three edges (segments); the minimum over triangles.
-    """
-    a, b, c = (vertices[faces[:, i]] for i in range(3))
-    n = np.cross(b - a, c - a)
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    d_plane = np.einsum("ij,ij->i", point - a, n)
-    proj = point - d_plane[:, None] * n
-    inside = np.ones(len(a), dtype=bool)
-    seg = np.full(len(a), np.inf)
-    for p0, p1 in ((a, b), (b, c), (c, a)):
-        e = p1 - p0
-        inside &= np.einsum("ij,ij->i", np.cross(e, proj - p0), n) >= 0
-        t = np.clip(np.einsum("ij,ij->i", point - p0, e) / np.einsum("ij,ij->i", e, e), 0, 1)
-        seg = np.minimum(seg, np.linalg.norm(point - (p0 + t[:, None] * e), axis=1))
-    return float(np.min(np.where(inside, np.abs(d_plane), seg), initial=np.inf))
-
-
-@dataclass(frozen=True, eq=False)
-class ContactWrenchEstimate:
-    """An estimated contact wrench, world axes, moment about the contact point (read-only).
-
-    Attributes:
-        link, point_in_link: the contact [m, link frame]. model: (6,) estimated components.
-        vector: (6,) [fx fy fz mx my mz] [N, N·m]; NaN where unobservable, 0 where the model
-            fixes a component (the moment of a point contact).
-        observable: (6,) bool, False exactly where ``vector`` is NaN.
-        min_norm_vector: (6,) the damped least-squares solution with zero along every blind
-            direction: the projection onto what the joints can see, NOT the true wrench.
-        damping: the λ used. jacobian: (k, nv) J. tau_ext: (nv,) the torques used [N·m].
-        t: time stamp [s] or None. valid: False when the torque input was flagged invalid.
-        rtol, max_std: the observability thresholds (:mod:`.observability`).
-    """
-
-    link: str
-    point_in_link: FloatArray
-    model: BoolArray
-    vector: FloatArray
-    observable: BoolArray
-    min_norm_vector: FloatArray
-    damping: float
-    jacobian: FloatArray
-    tau_ext: FloatArray
-    t: float | None
-    valid: bool
-    rtol: float
-    max_std: float | None
-    noise: FloatArray | None = field(default=None, repr=False)
-    precomputed_report: ObservabilityReport | None = field(default=None, repr=False)
-
-    @property
-    def force(self) -> FloatArray:
-        """(3,) force [N], world axes (NaN where unobservable)."""
-        return self.vector[:3]
-
-    @property
-    def torque(self) -> FloatArray:
-        """(3,) moment about the contact point [N·m], world axes (NaN where unobservable)."""
-        return self.vector[3:]
-
-    @property
-    def is_observable(self) -> bool:
-        """True when every component is determined."""
-        return bool(self.observable.all())
-
-    @cached_property
-    def report(self) -> ObservabilityReport:
-        """The :class:`ObservabilityReport` (singular values, blind directions)."""
-        if self.precomputed_report is not None:
-            return self.precomputed_report
-        return analyze_observability(
-            self.jacobian, self.model, link=self.link, svd=self._svd, torque_cov=self.torque_cov,
-            rtol=self.rtol, max_std=self.max_std,
-        )  # fmt: skip
-
-    @property
-    def wrench(self) -> Wrench:
-        """The :class:`Wrench` in ``"world"`` about the contact point.
-
-        Raises:
-            ObservabilityError: some component is unobservable (read :attr:`vector`, where it
-                is NaN, or :attr:`min_norm_vector`).
-        """
-        if not self.is_observable:
-            raise ObservabilityError(
-                f"the wrench on {self.link} is not fully observable "
-                f"({', '.join(self.report.descriptions)}); read .vector (NaN there) or "
-                ".min_norm_vector",
-                unobservable=self.report.descriptions,
-            )
-        return Wrench(self.force, self.torque, "world", f"{self.link} contact")
-
-    @cached_property
-    def torque_cov(self) -> FloatArray | None:
-        """Σ_τ (nv, nv) used [N²·m²], or None."""
-        return noise_cov(self.noise)
-
-    @cached_property
-    def _svd(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        return padded_svd(self.jacobian)
-
-    @cached_property
-    def min_norm_covariance(self) -> FloatArray | None:
-        """(6, 6) covariance of :attr:`min_norm_vector` (A·Σ_τ·Aᵀ) [N², N·m²], or None."""
-        cov = self.torque_cov
-        if cov is None:
-            return None
-        U, s, Vt = self._svd
-        den = s * s + self.damping
-        c = np.where(self.report.unobservable | (den <= 0), 0.0, s / np.where(den > 0, den, 1))
-        A = (U * c) @ Vt
-        out = np.zeros((6, 6))
-        out[np.ix_(self.model, self.model)] = A @ cov @ A.T
-        return _ro(out)
-
-    @cached_property
-    def covariance(self) -> FloatArray | None:
-        """(6, 6) covariance of :attr:`vector`: NaN rows/columns where it is NaN, or None."""
-        c = self.min_norm_covariance
-        if c is None:
-            return None
-        c = c.copy()
-        c[~self.observable] = np.nan
-        c[:, ~self.observable] = np.nan
-        return _ro(c)
-
-    @property
-    def std(self) -> FloatArray | None:
-        """(6,) standard uncertainty of :attr:`vector` [N, N·m] (noise only), or None."""
-        c = self.covariance
-        return None if c is None else np.sqrt(np.diagonal(c))
-
-    @cached_property
-    def residual(self) -> FloatArray:
-        """(nv,) τ_ext − J_cᵀ·Ŵ [N·m] with Ŵ = :attr:`min_norm_vector`."""
-        return _ro(self.tau_ext - self.jacobian.T @ self.min_norm_vector[self.model])
-
-    @property
-    def residual_norm(self) -> float:
-        """‖residual‖ [N·m]."""
-        return float(np.linalg.norm(self.residual))
-
-
-def _fast(J: FloatArray, tau: FloatArray, lam: float, rtol2: float, floor2: float) -> Any:
-    """Solve when J is sure to be well conditioned, else None (then the SVD path decides).
-
-    σ_min² ≥ 1/tr((J·Jᵀ + λI)⁻¹) − λ and σ_max² ≤ tr(J·Jᵀ): both bounds passing the thresholds
-    prove every direction observable without an SVD.
-    """
-    k = J.shape[0]
-    if k == 3:  # closed-form 3×3 inverse: no LAPACK call on the point-contact path
-        a00, a01, a02, _, a11, a12, _, _, a22 = J.dot(J.T).ravel().tolist()
-        b0, b1, b2 = J.dot(tau).tolist()
-        tr = a00 + a11 + a22
-        a00, a11, a22 = a00 + lam, a11 + lam, a22 + lam
-        c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
-        c11, c12, c22 = a00 * a22 - a02 * a02, a01 * a02 - a00 * a12, a00 * a11 - a01 * a01
-        det = a00 * c00 + a01 * c01 + a02 * c02
-        if not det > 0.0:
-            return None
-        s2 = det / (c00 + c11 + c22) - lam
-        if not (s2 > rtol2 * tr and s2 > floor2):
-            return None
-        inv = 1.0 / det
-        return (
-            (c00 * b0 + c01 * b1 + c02 * b2) * inv,
-            (c01 * b0 + c11 * b1 + c12 * b2) * inv,
-            (c02 * b0 + c12 * b1 + c22 * b2) * inv,
-        )
-    A = J.dot(J.T)
-    tr = sum(A.ravel().tolist()[:: k + 1])
-    A.flat[:: k + 1] += lam
-    try:
-        Ai = np.linalg.inv(A)
-    except np.linalg.LinAlgError:
-        return None
-    tri = sum(Ai.ravel().tolist()[:: k + 1])
-    s2 = 1.0 / tri - lam if tri > 0 else -1.0
-    return Ai.dot(J.dot(tau)) if (s2 > rtol2 * tr and s2 > floor2) else None
-
-
-_PAD3 = (0.0, 0.0, 0.0)
-
-
-def solver_setup(
-    link: str, point_in_link: FloatArray, model: BoolArray, damping: Damping, rtol: float,
-    max_std: float | None,
-) -> dict[str, Any]:  # fmt: skip
-    """What :func:`_solve` needs besides the data, computed once per estimator."""
-    static = {"link": link, "point_in_link": point_in_link, "model": model, "rtol": rtol,
-              "max_std": max_std}  # fmt: skip
-    fast = dict(static, observable=_ro(np.ones(6, dtype=bool)), precomputed_report=None)
-    return {
-        "static": static, "fast": fast, "damping": damping, "rtol2": rtol * rtol,
-        "lam": None if isinstance(damping, str) else float(damping),
-        "point_force": bool(model[:3].all() and not model[3:].any()),
-    }  # fmt: skip
-
-
-def _solve(
-    J: FloatArray, tau: FloatArray, noise: FloatArray | None, big: float, t: float | None,
-    valid: bool, setup: dict[str, Any],
-) -> ContactWrenchEstimate:  # fmt: skip
-    """The one solver behind the batch functions and the streaming estimator."""
-    st = setup["static"]
-    w, lam = None, setup["lam"]
-    if lam is not None:
-        floor2 = 0.0
-        if st["max_std"] is not None and noise is not None:
-            floor2 = (big / st["max_std"]) ** 2
-            floor2 = floor2 if floor2 == floor2 else math.inf  # NaN std: let the SVD decide
-        w = _fast(J, tau, lam, setup["rtol2"], floor2)
-    est = object.__new__(ContactWrenchEstimate)  # a frozen dataclass, filled without __init__
-    d = est.__dict__
-    if w is not None:
-        if setup["point_force"]:
-            vec = np.array(w + _PAD3)
-        else:
-            vec = np.zeros(6)
-            vec[st["model"]] = w
-        vec.setflags(write=False)
-        d.update(setup["fast"])  # the static fields, all observable, no report
-        d["vector"] = d["min_norm_vector"] = vec
-    else:
-        U, s, Vt = svd = padded_svd(J)
-        report = analyze_observability(
-            J, st["model"], link=st["link"], svd=svd, torque_cov=noise_cov(noise),
-            rtol=st["rtol"], max_std=st["max_std"],
-        )  # fmt: skip
-        lam = damping_value(setup["damping"], s)
-        den = s * s + lam
-        c = np.where(report.unobservable | (den <= 0), 0.0, s / np.where(den > 0, den, 1))
-        mn = np.zeros(6)
-        mn[st["model"]] = U @ (c * (Vt @ tau))
-        obs = report.component_observable
-        d.update(st)
-        d["vector"] = _ro(np.where(obs, mn, np.nan))
-        d["min_norm_vector"], d["observable"], d["precomputed_report"] = _ro(mn), obs, report
-    J.setflags(write=False)
-    d["damping"] = lam
-    d["jacobian"] = J
-    d["tau_ext"] = tau
-    d["t"] = t
-    d["valid"] = valid
-    d["noise"] = noise
-    return est

@@ -50,6 +50,8 @@ would otherwise average to a point between them), put back on the surface, the f
 weighted mean of theirs; ``spread`` is the weighted RMS distance of all that link's particles
 from the point [m]. Observability caveats are those of
 :mod:`.localization` (links before 5 on the Panda are not localized by torques alone).
+
+The particles' geometry and batched score are :mod:`.particles`.
 """
 
 from __future__ import annotations
@@ -59,32 +61,25 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 from scipy.stats import chi2 as _chi2_dist
 
-from forcesense._validate import FloatArray, as_float_array
-from forcesense.errors import InputError, ShapeError
+from forcesense._validate import FloatArray, as_float_array, readonly
+from forcesense.errors import InputError
 from forcesense.robot.model import RobotModel
-from forcesense.sensorless.contact.localization import (
-    ContactLocalization,
-    ContactLocalizer,
-    SurfaceSampling,
-)
+from forcesense.sensorless.contact.localization.localizer import ContactLocalizer
+from forcesense.sensorless.contact.localization.pointfit import link_kinematics
+from forcesense.sensorless.contact.localization.results import ContactLocalization
+from forcesense.sensorless.contact.localization.surface import SurfaceSampling
+from forcesense.sensorless.contact.noise import whitening_matrix
+from forcesense.sensorless.contact.particles import LinkSurfaces, score_particles
 from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate
 
 __all__ = ["ContactTracker", "TrackState"]
 
 IntArray = NDArray[np.int64]
-_OFFSET = 1000.0  # [m] x shift between links in the joint k-d tree of all samples
 _WINDOW_SHARE = 0.3  # particles seeded at each window's localization when it is no better
 _MODE_RADIUS = 0.015  # [m] particles this close to the best one make the estimate
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,72 +116,6 @@ class TrackState:
     event: str | None = None
     relocalized: bool = False
     t: float | None = None
-
-
-def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
-    return np.einsum("...i,...i->...", a, b)
-
-
-class _TriangleSet:
-    """Triangles (F, 3, 3) with what :meth:`closest` needs, precomputed."""
-
-    def __init__(self, tri: FloatArray) -> None:
-        self.a = tri[:, 0]
-        self.ab, self.ac = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-        self.bc = tri[:, 2] - tri[:, 1]
-        n = _cross(self.ab, self.ac)
-        self.n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-        d00, d01, d11 = _dot(self.ab, self.ab), _dot(self.ab, self.ac), _dot(self.ac, self.ac)
-        den = np.maximum(d00 * d11 - d01 * d01, 1e-300)
-        # barycentric (v, w) of a point x in the plane: [v, w] = G·[(x − a)·ab, (x − a)·ac]
-        self.G = (
-            np.stack([np.stack([d11, -d01], 1), np.stack([-d01, d00], 1)], 1) / den[:, None, None]
-        )
-
-    def closest(self, face: IntArray, p: FloatArray) -> FloatArray:
-        """Closest points (N, 3) of triangles ``face`` (N,) to points p (N, 3)."""
-        a, ab, ac, n = self.a[face], self.ab[face], self.ac[face], self.n[face]
-        d = p - a
-        d -= _dot(d, n)[:, None] * n
-        vw = np.einsum("nij,nj->ni", self.G[face], np.stack([_dot(d, ab), _dot(d, ac)], 1))
-        # outside: clamp the barycentric coordinates (a point of the triangle near the
-        # projection; the particles are within a sample spacing of the triangle)
-        vw = np.maximum(vw, 0.0)
-        total = np.maximum(vw.sum(axis=1), 1.0)
-        vw /= total[:, None]
-        return a + vw[:, :1] * ab + vw[:, 1:] * ac
-
-
-def _whitening(torque_noise: ArrayLike, nv: int) -> FloatArray:
-    """L (nv, nv) with Lᵀ·L = Σ_τ⁻¹ from a std (scalar or (nv,)) or an (nv, nv) covariance."""
-    noise = as_float_array(torque_noise, "torque_noise")
-    if noise.ndim == 0:
-        noise = np.full(nv, float(noise))
-    if noise.shape == (nv,):
-        if np.any(noise <= 0):
-            raise InputError(
-                f"torque_noise must be > 0 [N·m] on every joint, got {noise}", field="torque_noise"
-            )
-        return np.diag(1.0 / noise)
-    if noise.shape != (nv, nv):
-        raise ShapeError(
-            f"torque_noise must be a scalar, ({nv},) std or ({nv}, {nv}) covariance, got shape "
-            f"{noise.shape}",
-            field="torque_noise",
-        )
-    try:
-        C = np.linalg.cholesky(0.5 * (noise + noise.T))
-    except np.linalg.LinAlgError:
-        raise InputError(
-            "torque_noise covariance must be positive definite", field="torque_noise"
-        ) from None
-    return np.linalg.inv(C)
 
 
 def _number(value: object, name: str, lo: float, hi: float, *, lo_open: bool = False) -> float:
@@ -309,7 +238,7 @@ class ContactTracker:
         else:
             raise InputError(f"seed must be an int or a np.random.Generator, got {seed!r}",
                              field="seed")  # fmt: skip
-        self._L = _whitening(torque_noise, nv)
+        self._L = whitening_matrix(torque_noise, nv)
         if links is None:
             names: tuple[str, ...] = sampling.link_names
         else:
@@ -328,33 +257,9 @@ class ContactTracker:
         self.localizer = localizer
         self._ids = [robot.frame_id(k) for k in self.links]
         self._data = robot.model.createData()
-        # every link's samples and triangles, concatenated (global indices)
-        pts, nrm, lk, tri, faces = [], [], [], [], []
-        face_base = 0
-        for i, name in enumerate(self.links):
-            s = sampling[name]
-            pts.append(s.points)
-            nrm.append(s.normals)
-            lk.append(np.full(len(s), i))
-            faces.append(s.faces + face_base)
-            V, F = s.mesh.vertices, s.mesh.faces
-            tri.append(np.stack([V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]], axis=1))
-            face_base += len(F)
-        self._pts = np.vstack(pts)
-        self._nrm = np.vstack(nrm)
-        self._slink = np.concatenate(lk).astype(np.int64)
-        self._sface = np.concatenate(faces).astype(np.int64)
-        self._tri = np.vstack(tri)  # (total faces, 3, 3)
-        tn = _cross(self._tri[:, 1] - self._tri[:, 0], self._tri[:, 2] - self._tri[:, 0])
-        self._tnrm = tn / np.maximum(np.linalg.norm(tn, axis=1, keepdims=True), 1e-300)
-        # orient triangle normals like the samples' (outward) normals
-        flip = np.zeros(len(self._tri), dtype=bool)
-        flip[self._sface] = _dot(self._tnrm[self._sface], self._nrm) < 0
-        self._tnrm[flip] *= -1.0
-        self._tris = _TriangleSet(self._tri)
-        shifted = self._pts.copy()
-        shifted[:, 0] += _OFFSET * self._slink
-        self._tree = cKDTree(shifted)
+        self._surface = LinkSurfaces(sampling, self.links)
+        s = self._surface
+        self._pts, self._slink, self._tnrm = s.points, s.link, s.face_normals
         self.reset()
 
     # -------------------------------------------------------------------------- public
@@ -464,25 +369,11 @@ class ContactTracker:
 
     def _kinematics(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """B (nl, nv, 6) = L·J0ᵀ, R_world_link (nl, 3, 3), origins (nl, 3)."""
-        model, data = self.robot.model, self._data
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        J0 = np.stack([pin.getFrameJacobian(model, data, i, pin.LOCAL_WORLD_ALIGNED)
-                       for i in self._ids])  # fmt: skip
-        R = np.stack([data.oMf[i].rotation for i in self._ids])
-        o = np.stack([data.oMf[i].translation for i in self._ids])
+        J0, R, o = link_kinematics(self.robot.model, self._data, q, self._ids)
         return np.matmul(self._L, J0.transpose(0, 2, 1)), R, o
 
     def _localize(self, q: FloatArray, tau: FloatArray) -> ContactLocalization:
         return self.localizer.localize(q, tau, links=self.links)
-
-    def _snap(self, link: IntArray, p: FloatArray) -> tuple[FloatArray, IntArray]:
-        """Put link-frame points back on their link's mesh: (points, global triangle)."""
-        shifted = p.copy()
-        shifted[:, 0] += _OFFSET * link
-        _, k = self._tree.query(shifted)
-        face = self._sface[np.asarray(k, dtype=np.int64)]
-        return self._tris.closest(face, p), face
 
     def _seed(self, found: ContactLocalization, n: int, *, append: bool = False) -> None:
         """N particles around a localization: 70 % at its point, the rest at other links'."""
@@ -501,7 +392,7 @@ class ContactTracker:
         p = np.array([c[1] for c in centres], dtype=float)
         p = p + self._rng.normal(0.0, 0.5 * self.diffusion, p.shape)
         p[0] = found.point_in_link
-        p, face = self._snap(link, p)
+        p, face = self._surface.snap(link, p)
         if append:
             self._plink = np.concatenate([self._plink, link])
             self._p = np.vstack([self._p, p])
@@ -520,7 +411,7 @@ class ContactTracker:
         """Diffuse the particles on the surface; redraw a fraction at random samples."""
         n = self._tnrm[self._face]
         step = self._rng.normal(0.0, self.diffusion, self._p.shape)
-        step -= _dot(step, n)[:, None] * n
+        step -= np.einsum("...i,...i->...", step, n)[:, None] * n
         link = self._plink.copy()
         p = self._p + step
         m = round(self.reseed_fraction * len(p))
@@ -532,7 +423,7 @@ class ContactTracker:
             # better than the tracked ones to take over
             self._logw[where] = float(np.max(self._logw)) + math.log(
                 self.jump_probability * len(p) / m)  # fmt: skip
-        self._p, self._face = self._snap(link, p)
+        self._p, self._face = self._surface.snap(link, p)
         self._plink = link
 
     def _evaluate(self, B: FloatArray, R: FloatArray, tw: FloatArray,
@@ -544,35 +435,7 @@ class ContactTracker:
         particles.
         """
         plink, pts, faces = (self._plink, self._p, self._face) if points is None else points
-        Rp = R[plink]
-        r = np.einsum("pij,pj->pi", Rp, pts)
-        n = np.einsum("pij,pj->pi", Rp, self._tnrm[faces])
-        Bp = B[plink]
-        Bv, Bw = Bp[:, :, :3], Bp[:, :, 3:]
-        S = np.zeros((len(r), 3, 3))
-        S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -r[:, 2], r[:, 1], -r[:, 0]
-        S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = r[:, 2], -r[:, 1], r[:, 0]
-        M = Bv + np.matmul(Bw, S)  # (P, nv, 3)
-        Mt = M.transpose(0, 2, 1)
-        A = np.matmul(Mt, M)
-        A += (1e-12 * np.trace(A, axis1=1, axis2=2) + 1e-300)[:, None, None] * np.eye(3)
-        b = np.matmul(Mt, tw)
-        f = np.linalg.solve(A, b[:, :, None])[:, :, 0]
-        # project onto the cone {−f·n = s ≥ 0, |f_t| ≤ μ·s}
-        s = -_dot(f, n)
-        ft = f + s[:, None] * n
-        tt = np.linalg.norm(ft, axis=1)
-        mu = self.friction
-        out = tt > mu * s
-        if out.any():
-            ca = 1.0 / math.sqrt(1.0 + mu * mu)
-            sa = mu * ca
-            length = np.maximum(s * ca + tt * sa, 0.0)
-            unit = ft / np.maximum(tt, 1e-300)[:, None]
-            fc = -(length * ca)[:, None] * n + (length * sa)[:, None] * unit
-            f = np.where(out[:, None], fc, f)
-        e = tw - np.matmul(M, f[:, :, None])[:, :, 0]
-        return _dot(e, e), f
+        return score_particles(B, R, tw, plink, pts, self._tnrm[faces], self.friction)
 
     def _estimate(
         self, chi2: FloatArray, f: FloatArray, R: FloatArray, o: FloatArray,
@@ -616,6 +479,7 @@ class ContactTracker:
         self._logw = np.zeros(P)
         Rl = R[li]
         return TrackState(
-            True, link, _ro(p_link), _ro(Rl @ p_link + o[li]), _ro(Rl @ nrm), _ro(force),
+            True, link, readonly(p_link), readonly(Rl @ p_link + o[li]), readonly(Rl @ nrm),
+            readonly(force),
             spread, best, n_eff, float(mass[li]), event, relocalized, t,
         )  # fmt: skip

@@ -12,10 +12,10 @@ chosen by a contact model: ``"force"`` (point contact, 3 unknowns, no moment abo
 
     Ŵ = (J·Jᵀ + λI)⁻¹·J·τ_ext,   cov(Ŵ) = A·Σ_τ·Aᵀ,   A = (J·Jᵀ + λI)⁻¹·J
 
-(damped least squares, λ = 1e-6 by default or ``"adaptive"``: :func:`.observability.damping_value`;
-the covariance is the noise part only, not the damping bias, which is λ/(σ²+λ) relative along
-each direction: 1e-4 for σ = 0.1 m). Directions the joints cannot see
-(:mod:`.observability`) come back as NaN components, never as numbers.
+(damped least squares, :mod:`.solve`; λ = 1e-6 by default or ``"adaptive"``:
+:func:`.solve.damping_value`; the covariance is the noise part only, not the damping bias,
+which is λ/(σ²+λ) relative along each direction: 1e-4 for σ = 0.1 m). Directions the joints
+cannot see (:mod:`.observability`) come back as NaN components, never as numbers.
 
 :func:`end_effector_wrench` gives the wrench at a tool frame in base and tool axes, the product
 that Franka reports as ``O_F_ext_hat_K`` / ``K_F_ext_hat_K``. Sign: ours is the wrench the
@@ -41,21 +41,23 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from forcesense._validate import FloatArray, as_float_array
-from forcesense.errors import GeometryError, InputError, ShapeError
+from forcesense._validate import FloatArray, as_float_array, readonly
+from forcesense.errors import GeometryError, InputError
+from forcesense.robot.meshes import point_mesh_distance
 from forcesense.robot.model import RobotModel
+from forcesense.sensorless.contact.noise import check_torque_noise, noise_cov
 from forcesense.sensorless.contact.observability import (
-    _NULL_TOL,
     AXES,
-    DEFAULT_DAMPING,
     DEFAULT_RTOL,
     BoolArray,
+    observable_components,
+)
+from forcesense.sensorless.contact.solve import (
+    DEFAULT_DAMPING,
     ContactWrenchEstimate,
     Damping,
-    _solve,
     damping_value,
-    noise_cov,
-    point_mesh_distance,
+    solve_wrench,
     solver_setup,
 )
 from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate
@@ -81,19 +83,13 @@ _LWA = pin.LOCAL_WORLD_ALIGNED
 Model = str | ArrayLike
 
 
-def _ro(a: Any) -> Any:
-    if isinstance(a, np.ndarray):
-        a.setflags(write=False)
-    return a
-
-
 def contact_mask(model: Model) -> BoolArray:
     """(6,) bool mask of the estimated components: ``"force"``, ``"wrench"``, 6 flags or names.
 
     Names are those of :data:`AXES` (``("fx", "fy", "mz")``). Raises InputError otherwise.
     """
     if isinstance(model, str) and model in ("force", "wrench"):
-        return _ro(np.arange(6) < (3 if model == "force" else 6))
+        return readonly(np.arange(6) < (3 if model == "force" else 6))
     items = [model] if isinstance(model, str) else list(np.asarray(model).ravel())
     if items and all(isinstance(x, str | np.str_) for x in items) and set(items) <= set(AXES):
         mask = np.isin(AXES, items)
@@ -106,26 +102,7 @@ def contact_mask(model: Model) -> BoolArray:
         )
     if not mask.any():
         raise InputError("model selects no component; estimate at least one", field="model")
-    return _ro(mask)
-
-
-def _noise(value: ArrayLike | None, nv: int) -> tuple[FloatArray | None, float]:
-    """Torque noise as (std (nv,) or cov (nv, nv), sqrt of Σ_τ's largest eigenvalue) [N·m]."""
-    if value is None:
-        return None, math.nan
-    a = as_float_array(value, "torque_noise", ndim=(0, 1, 2), readonly=True)
-    if a.ndim < 2:
-        a = _ro(np.broadcast_to(a, (nv,)).copy()) if a.shape in ((), (nv,)) else a
-    bad = a.shape not in ((nv,), (nv, nv)) or np.any(np.diagonal(a) < 0 if a.ndim == 2 else a < 0)
-    if bad or (a.ndim == 2 and not np.allclose(a, a.T)):
-        raise ShapeError(
-            f"torque_noise must be a std (scalar or {nv} values) or a {nv}×{nv} covariance "
-            f"[N·m, N²·m²] (non-negative, symmetric), got shape {a.shape}",
-            field="torque_noise",
-        )
-    # the noise criterion's fast bound needs the largest std along any joint-space direction
-    big = max(float(np.linalg.eigvalsh(a)[-1]), 0.0) ** 0.5 if a.ndim == 2 else float(np.max(a))
-    return a, big
+    return readonly(mask)
 
 
 def contact_jacobian(
@@ -249,13 +226,14 @@ def build_contact_problem(
     p = as_float_array(point_in_link, "point_in_link", shape=(3,), readonly=True)
     if check_surface:
         check_contact_point(robot, link, p, surface_tol)
-    Jc = _ro(contact_jacobian(robot, q, link, p))
+    Jc = readonly(contact_jacobian(robot, q, link, p))
     T = robot.data.oMf[robot.frame_id(link)]
     tt = as_float_array(tau, "tau_ext", shape=(robot.nv,), readonly=True)
-    J = _ro(Jc[mask])
+    J = readonly(Jc[mask])
     return ContactProblem(
-        link, p, _ro(np.array(T.act(p))), as_float_array(q, "q", readonly=True), tt, Jc, mask, J,
-        _ro(J @ J.T), _ro(J @ tt), _noise(noise, robot.nv)[0], t, valid,
+        link, p, readonly(np.array(T.act(p))), as_float_array(q, "q", readonly=True), tt, Jc,
+        mask, J, readonly(J @ J.T), readonly(J @ tt), check_torque_noise(noise, robot.nv)[0], t,
+        valid,
     )  # fmt: skip
 
 
@@ -278,18 +256,20 @@ def solve_contact_problem(
 
     Args:
         problem: from :func:`build_contact_problem`.
-        damping: λ ≥ 0 added to J·Jᵀ, or ``"adaptive"`` (:func:`.observability.damping_value`).
+        damping: λ ≥ 0 added to J·Jᵀ, or ``"adaptive"`` (:func:`.solve.damping_value`).
         rtol: a direction with σ ≤ rtol·σ_max is unobservable (:mod:`.observability`).
         max_std: a direction whose noise std exceeds this [N, N·m] is unobservable (needs a
             torque noise); None: rank criterion only.
     """
     _check_thresholds(damping, rtol, max_std)
     noise = problem.torque_noise
-    big = math.nan if noise is None else _noise(noise, len(problem.q))[1]
+    big = math.nan if noise is None else check_torque_noise(noise, len(problem.q))[1]
     setup = solver_setup(
         problem.link, problem.point_in_link, problem.model, damping, float(rtol), max_std
     )
-    return _solve(problem.jacobian, problem.tau_ext, noise, big, problem.t, problem.valid, setup)
+    return solve_wrench(
+        problem.jacobian, problem.tau_ext, noise, big, problem.t, problem.valid, setup
+    )
 
 
 def estimate_contact_wrench(
@@ -344,7 +324,7 @@ class ContactWrenchEstimator:
         _check_thresholds(damping, rtol, max_std)
         self.robot, self.link = robot, link
         self.model_mask = contact_mask(model)
-        self._noise, self._big = _noise(torque_noise, robot.nv)
+        self._noise, self._big = check_torque_noise(torque_noise, robot.nv)
         self._damping, self._rtol, self._max_std = damping, float(rtol), max_std
         self._model = robot.model.copy()
         self._link_id = robot.frame_id(link)
@@ -406,7 +386,7 @@ class ContactWrenchEstimator:
     ) -> ContactWrenchEstimate:  # fmt: skip
         """:meth:`update` on checked arrays (τ_ext read-only, kept by the estimate)."""
         J = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)[self._rows]
-        return _solve(J, tau_ext, noise, big, t, valid, self._setup)
+        return solve_wrench(J, tau_ext, noise, big, t, valid, self._setup)
 
     def _noise_of(self, std: FloatArray | None) -> tuple[FloatArray | None, float]:
         """(noise, its max) for an estimate's ``std`` (None: the configured noise)."""
@@ -420,8 +400,7 @@ def _blind_mask(est: ContactWrenchEstimate, R: FloatArray) -> BoolArray:
     if est.is_observable:
         return np.ones(6, dtype=bool)
     X = np.kron(np.eye(2), R)
-    null = est.report.unobservable_directions @ X.T
-    return np.sqrt((null**2).sum(axis=0)) <= _NULL_TOL
+    return observable_components(est.report.unobservable_directions @ X.T)
 
 
 @dataclass(frozen=True, eq=False)
@@ -502,12 +481,13 @@ def end_effector_wrench(
     for R in (T_world_base[:3, :3].T, T_base_tool[:3, :3].T @ T_world_base[:3, :3].T):
         X = np.kron(np.eye(2), R)  # R_axes_world on force and moment
         obs = _blind_mask(est, R)
-        vectors.append(_ro(np.where(obs, X @ est.min_norm_vector, np.nan)))
+        vectors.append(readonly(np.where(obs, X @ est.min_norm_vector, np.nan)))
         c = est.min_norm_covariance
         if c is not None:
             c = X @ c @ X.T
             c[~obs], c[:, ~obs] = np.nan, np.nan
-        covs.append(_ro(c))
+            c = readonly(c)
+        covs.append(c)
     return EndEffectorWrench(
-        name, base, _ro(T_base_tool), vectors[0], vectors[1], covs[0], covs[1], est
+        name, base, readonly(T_base_tool), vectors[0], vectors[1], covs[0], covs[1], est
     )

@@ -1,15 +1,17 @@
 """External joint torques from joint torques or motor currents: samples, inputs, observers.
 
-One per-sample estimator interface (:class:`ExternalTorqueEstimator`) served by the momentum
-observer and the inverse-dynamics residual; inputs turn measured torques or motor currents into
-the joint torque the model compares with (units SI, conventions in ``docs/conventions.md``).
+One estimator interface, the :class:`TorqueEstimator` protocol (``update(sample)`` /
+``run(recording)``), which every consumer takes; the model-based estimators serve it through
+their base class :class:`ExternalTorqueEstimator` (the momentum observer and the
+inverse-dynamics residual), the learned ones through ``forcesense.learned``. Inputs turn
+measured torques or motor currents into the joint torque the model compares with (units SI,
+conventions in ``docs/conventions.md``).
 """
 
 from __future__ import annotations
 
 from forcesense.sensorless.estimation.estimator import (
     ExternalTorqueEstimator,
-    ExternalTorqueSeries,
     TimeStampError,
 )
 from forcesense.sensorless.estimation.filters import (
@@ -27,12 +29,17 @@ from forcesense.sensorless.estimation.observer import (
     MomentumObserver,
     momentum_noise_factors,
 )
+from forcesense.sensorless.estimation.protocol import (
+    TorqueEstimator,
+)
 from forcesense.sensorless.estimation.residual import (
     InverseDynamicsResidual,
 )
 from forcesense.sensorless.estimation.samples import (
     ExternalTorqueEstimate,
+    ExternalTorqueSeries,
     JointSample,
+    joint_state,
     samples_of,
 )
 
@@ -49,7 +56,9 @@ __all__ = [
     "MomentumObserver",
     "OUT_OF_RANGE_POLICIES",
     "TimeStampError",
+    "TorqueEstimator",
     "TorqueRangeError",
+    "joint_state",
     "momentum_noise_factors",
     "noise_gain",
     "samples_of",

@@ -1,6 +1,9 @@
-"""The streaming interface every external joint torque estimator shares.
+"""The base class of the model-based external joint torque estimators.
 
-An estimator is fed one :class:`~forcesense.sensorless.estimation.samples.JointSample` at a time
+:class:`ExternalTorqueEstimator` serves the
+:class:`~forcesense.sensorless.estimation.protocol.TorqueEstimator` protocol (what every
+consumer takes) for the momentum observer and the inverse-dynamics residual. An estimator is
+fed one :class:`~forcesense.sensorless.estimation.samples.JointSample` at a time
 (:meth:`ExternalTorqueEstimator.update` returns an
 :class:`~forcesense.sensorless.estimation.samples.ExternalTorqueEstimate`);
 :meth:`~ExternalTorqueEstimator.step` is the same without the per-sample objects (for tight
@@ -25,7 +28,6 @@ from __future__ import annotations
 import math
 import statistics
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -36,9 +38,13 @@ from forcesense.errors import InputError
 from forcesense.recording import Recording
 from forcesense.robot.model import RobotModel
 from forcesense.sensorless.estimation.inputs import JointTorqueInput
-from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, JointSample
+from forcesense.sensorless.estimation.samples import (
+    ExternalTorqueEstimate,
+    ExternalTorqueSeries,
+    JointSample,
+)
 
-__all__ = ["ExternalTorqueEstimator", "ExternalTorqueSeries", "TimeStampError"]
+__all__ = ["ExternalTorqueEstimator", "TimeStampError"]
 
 N_PERIOD = 5  # intervals whose median is the nominal period when none is given
 STD_REFRESH = 32  # samples between updates of an M(q)-dependent std
@@ -46,38 +52,6 @@ STD_REFRESH = 32  # samples between updates of an M(q)-dependent std
 
 class TimeStampError(InputError):
     """A sample's time stamp is not finite or does not increase."""
-
-
-@dataclass(frozen=True)
-class ExternalTorqueSeries:
-    """The estimates of a whole recording (arrays are read-only).
-
-    Attributes:
-        t: (N,) time stamps [s].
-        tau_ext: (N, nv) estimated external joint torques [N·m].
-        std: (N, nv) standard uncertainty [N·m], or None when no noise level was given.
-        gap: (N,) True where the sample followed a gap.
-        valid: (N,) False while converging or for out-of-range samples.
-        out_of_range: (N,) True where a joint torque was beyond the limit × margin.
-        joint_names: the nv joints, in column order.
-    """
-
-    t: FloatArray
-    tau_ext: FloatArray
-    std: FloatArray | None
-    gap: np.ndarray
-    valid: np.ndarray
-    out_of_range: np.ndarray
-    joint_names: tuple[str, ...]
-
-    def __post_init__(self) -> None:
-        for name in ("t", "tau_ext", "std", "gap", "valid", "out_of_range"):
-            arr = getattr(self, name)
-            if arr is not None:
-                arr.setflags(write=False)
-
-    def __len__(self) -> int:
-        return len(self.t)
 
 
 class ExternalTorqueEstimator(ABC):

@@ -1,10 +1,12 @@
 """The samples a sensorless estimator consumes and the estimates it returns.
 
-A streaming estimator has ``update(sample) -> estimate``; the batch path runs the same object
-over a whole :class:`~forcesense.recording.Recording` (:func:`samples_of`), so there is one
-implementation of the maths. Conventions (``docs/conventions.md``): τ_ext is the joint torque
-of the wrenches the environment applies to the robot, τ_ext = Σ J_cᵀ·W_c, in [N·m]; joint
-columns follow the robot model's ``joint_names``.
+A streaming estimator has ``update(sample) -> estimate`` (one :class:`ExternalTorqueEstimate`);
+the batch path runs the same object over a whole :class:`~forcesense.recording.Recording`
+(:func:`samples_of`) and returns an :class:`ExternalTorqueSeries`, so there is one
+implementation of the maths (the protocol:
+:class:`~forcesense.sensorless.estimation.protocol.TorqueEstimator`). Conventions
+(``docs/conventions.md``): τ_ext is the joint torque of the wrenches the environment applies to
+the robot, τ_ext = Σ J_cᵀ·W_c, in [N·m]; joint columns follow the estimator's ``joint_names``.
 """
 
 from __future__ import annotations
@@ -12,10 +14,14 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-from forcesense._validate import FloatArray
+import numpy as np
+
+from forcesense._validate import FloatArray, as_float_array
 from forcesense.recording import Recording
 
-__all__ = ["ExternalTorqueEstimate", "JointSample", "samples_of"]
+__all__ = [
+    "ExternalTorqueEstimate", "ExternalTorqueSeries", "JointSample", "joint_state", "samples_of",
+]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -50,6 +56,8 @@ class ExternalTorqueEstimate:
         gap: True when the sample followed a time gap larger than the expected period (the
             estimator integrated over the true dt and flags it).
         valid: False while the estimator is still converging or after invalid input.
+        ood: True when a learned estimator's input lies outside its training distribution
+            (always False for the model-based estimators).
     """
 
     t: float
@@ -57,6 +65,52 @@ class ExternalTorqueEstimate:
     std: FloatArray | None = None
     gap: bool = False
     valid: bool = True
+    ood: bool = False
+
+
+@dataclass(frozen=True)
+class ExternalTorqueSeries:
+    """The estimates of a whole recording (arrays are read-only).
+
+    Row k holds what :class:`ExternalTorqueEstimate` holds for sample k.
+
+    Attributes:
+        t: (N,) time stamps [s].
+        tau_ext: (N, nv) estimated external joint torques [N·m].
+        std: (N, nv) standard uncertainty [N·m] (NaN rows where a sample had none), or None
+            when no sample had one.
+        gap: (N,) True where the sample followed a gap.
+        valid: (N,) False while converging or for out-of-range samples.
+        out_of_range: (N,) True where a joint torque was beyond the limit × margin.
+        joint_names: the nv joints, in column order.
+        ood: (N,) True where a learned estimator's input was out of distribution, or None
+            (model-based estimators).
+    """
+
+    t: FloatArray
+    tau_ext: FloatArray
+    std: FloatArray | None
+    gap: np.ndarray
+    valid: np.ndarray
+    out_of_range: np.ndarray
+    joint_names: tuple[str, ...]
+    ood: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("t", "tau_ext", "std", "gap", "valid", "out_of_range", "ood"):
+            arr = getattr(self, name)
+            if arr is not None:
+                arr.setflags(write=False)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def estimate(self, k: int) -> ExternalTorqueEstimate:
+        """Row ``k`` as the :class:`ExternalTorqueEstimate` that ``update`` returned for it."""
+        std = None if self.std is None or np.isnan(self.std[k]).all() else self.std[k]
+        ood = False if self.ood is None else bool(self.ood[k])
+        return ExternalTorqueEstimate(float(self.t[k]), self.tau_ext[k], std, bool(self.gap[k]),
+                                      bool(self.valid[k]), ood)  # fmt: skip
 
 
 def samples_of(rec: Recording) -> Iterator[JointSample]:
@@ -71,3 +125,15 @@ def samples_of(rec: Recording) -> Iterator[JointSample]:
             None if cur is None else cur[k],
             None if ddq is None else ddq[k],
         )
+
+
+def joint_state(sample: JointSample, nv: int) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    """A sample's (q [rad], q̇ [rad/s], q̈ [rad/s²] or None) as checked (nv,) float64 copies.
+
+    Raises:
+        ShapeError: another size than ``nv``. NonFiniteError: NaN or Inf.
+    """
+    q = as_float_array(sample.q, "sample.q", shape=(nv,))
+    dq = as_float_array(sample.dq, "sample.dq", shape=(nv,))
+    ddq = None if sample.ddq is None else as_float_array(sample.ddq, "sample.ddq", shape=(nv,))
+    return q, dq, ddq

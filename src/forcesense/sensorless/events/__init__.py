@@ -1,16 +1,18 @@
-"""Contact events: collision detection and isolation, intent, one per-sample monitor."""
+"""Contact events: collision thresholds and detection with isolation, intent, one monitor.
+
+Modules, each one concept: :mod:`.thresholds` (θ = c·φ), :mod:`.calibration` (θ from free
+motion), :mod:`.reports` (what the detector reports), :mod:`.collision` (the detector),
+:mod:`.intent` (intentional or accidental) and :mod:`.monitor` (τ_ext, the contact wrench and
+collisions per sample, for any :class:`~forcesense.sensorless.estimation.TorqueEstimator`).
+"""
 
 from __future__ import annotations
 
-from forcesense.sensorless.events.collision import (
-    FEATURES,
-    CollisionDetector,
-    CollisionEvent,
-    CollisionLog,
-    CollisionState,
-    CollisionThresholds,
-    Isolation,
+from forcesense.sensorless.events.calibration import (
     calibrate_thresholds,
+)
+from forcesense.sensorless.events.collision import (
+    CollisionDetector,
     step_detection_latency,
 )
 from forcesense.sensorless.events.intent import (
@@ -22,6 +24,17 @@ from forcesense.sensorless.events.monitor import (
     ContactMonitor,
     MonitorLog,
     MonitorState,
+)
+from forcesense.sensorless.events.reports import (
+    CollisionEvent,
+    CollisionLog,
+    CollisionState,
+    Isolation,
+)
+from forcesense.sensorless.events.thresholds import (
+    FEATURES,
+    CollisionThresholds,
+    ThresholdFeatures,
 )
 
 __all__ = [
@@ -38,6 +51,7 @@ __all__ = [
     "LABELS",
     "MonitorLog",
     "MonitorState",
+    "ThresholdFeatures",
     "calibrate_thresholds",
     "step_detection_latency",
 ]

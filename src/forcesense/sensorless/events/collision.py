@@ -1,22 +1,13 @@
 """Collision detection, isolation and identification hooks on estimated external torques.
 
-**Thresholds.** Joint j is in alarm when |τ̂_ext,j| > θ_j = c_j·φ_j, linear in non-negative
-features φ_j = [1, |q̇_j|, |q̈_j|, Σ_k |Y_jk·π_k|, Σ_b m_b·Σ_{k∈mc_b} |Y_jk|] (``FEATURES``), Y the
-nominal model's torque regressor (τ = Y·π) at (q, q̇, q̈) and mc_b the first moments of body b.
-The two model terms bound the torque error of relative inertial-parameter errors
-(|δπ_k| ≤ ε·|π_k|, coefficient ``mass`` = ε [-]) and of centre-of-mass shifts (|δc_b| ≤ δ,
-coefficient ``com`` = δ [m]): they hold the gravity error at rest and grow with speed and
-acceleration, so fast motion stays free of false alarms while slow motion keeps tight
-thresholds. Features pass an envelope follower (instant rise, exponential decay over
-``release_time``) because the observer lags the model error it picks up.
-
-**Calibration** (:func:`calibrate_thresholds`, from free-motion estimates that should include
-pauses at a few poses): ``"static"`` gives θ_j = |mean_j| + k·σ_j, no motion terms (the
-fixed-threshold baseline). ``"dynamic"`` takes the noise σ_j as the part of τ̂_j a 41-sample
-moving average removes, and the tightest envelope of the smoothed |τ̂| by a linear programme,
-min Σ_j Σ_t φ_tj·c_j / max_t|τ̂_tj| subject to φ_tj·c_j ≥ |τ̂_tj|, c ≥ 0, with ε and δ shared
-by all joints (they are properties of the model, so every joint's data constrains them); then
-θ_j = k·σ_j + margin·c_j·φ_j (default k = 4, margin = 2).
+**Thresholds** θ_j = c_j·φ_j (:mod:`~forcesense.sensorless.events.thresholds`) are calibrated
+on free motion (:func:`~forcesense.sensorless.events.calibration.calibrate_thresholds`); the
+estimates may come from any
+:class:`~forcesense.sensorless.estimation.protocol.TorqueEstimator` (per sample through
+:meth:`CollisionDetector.update`, or a whole
+:class:`~forcesense.sensorless.estimation.samples.ExternalTorqueSeries` through
+:meth:`CollisionDetector.run`). The results are the types of
+:mod:`~forcesense.sensorless.events.reports`.
 
 **Detection and latency.** A collision is declared after ``debounce`` consecutive samples with a
 joint in alarm. Through a first-order observer of gain K [1/s] a step A on a joint of threshold
@@ -55,159 +46,35 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
 
 from forcesense._validate import FloatArray, as_float_array, positive
 from forcesense.errors import ForcesenseError, InputError, ObservabilityError, ShapeError
+from forcesense.recording import Recording
 from forcesense.robot.model import RobotModel
-from forcesense.sensorless.contact.localization import ContactLocalization, ContactLocalizer
-from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, JointSample
+from forcesense.sensorless.contact.localization import ContactLocalizer
+from forcesense.sensorless.estimation.samples import (
+    ExternalTorqueEstimate,
+    ExternalTorqueSeries,
+    JointSample,
+    joint_state,
+    samples_of,
+)
+from forcesense.sensorless.events.reports import (
+    CollisionEvent,
+    CollisionLog,
+    CollisionState,
+    Isolation,
+)
+from forcesense.sensorless.events.thresholds import CollisionThresholds, ThresholdFeatures
 
-__all__ = [
-    "FEATURES", "CollisionDetector", "CollisionEvent", "CollisionLog", "CollisionState",
-    "CollisionThresholds", "Isolation", "calibrate_thresholds", "step_detection_latency",
-]  # fmt: skip
+__all__ = ["CollisionDetector", "step_detection_latency"]
 
-FEATURES = ("base", "velocity", "acceleration", "mass", "com")
 _NO_JOINTS = np.zeros(0, dtype=np.intp)
 Identify = Callable[[str, FloatArray, FloatArray], object]
-
-
-@dataclass(frozen=True)
-class CollisionThresholds:
-    """Per-joint θ_j = c_j·φ_j (module docstring); coefficients scalars or (nv,), ≥ 0.
-
-    Attributes:
-        joint_names: the joints, in model order.
-        base: constant part [N·m], > 0. velocity: on |q̇_j| [N·m·s/rad]. acceleration: on
-            |q̈_j| [N·m·s²/rad]. mass: relative inertial-parameter error ε [-]. com: CoM
-            shift δ [m] (one value for all joints when calibrated).
-        release_time: decay time of the feature envelope [s].
-        kind: ``"static"``, ``"dynamic"`` or ``"manual"``.
-        noise: (nv,) std of τ̂ about its 0.5 s moving average in free motion [N·m], the
-            deviation an event sees without contact (sets the standstill channel), or None.
-        smooth_noise: the same for the 5 ms average of τ̂ (sets the isolation level) [N·m].
-    """
-
-    joint_names: tuple[str, ...]
-    base: ArrayLike
-    velocity: ArrayLike = 0.0
-    acceleration: ArrayLike = 0.0
-    mass: ArrayLike = 0.0
-    com: ArrayLike = 0.0
-    release_time: float = 0.05
-    kind: str = "manual"
-    noise: ArrayLike | None = None
-    smooth_noise: ArrayLike | None = None
-
-    def __post_init__(self) -> None:
-        nv = len(self.joint_names)
-        object.__setattr__(self, "joint_names", tuple(self.joint_names))
-        for name in ("noise", "smooth_noise"):
-            if getattr(self, name) is not None:
-                arr = as_float_array(getattr(self, name), name, shape=(nv,), readonly=True)
-                if np.any(arr < 0):
-                    raise InputError(f"thresholds.{name} must be ≥ 0, got {arr}", field=name)
-                object.__setattr__(self, name, arr)
-        for name in FEATURES:
-            arr = as_float_array(getattr(self, name), f"thresholds.{name}", ndim=(0, 1))
-            if arr.ndim == 1 and len(arr) != nv:
-                raise ShapeError(f"thresholds.{name} has {len(arr)} values for {nv} joints "
-                                 f"({', '.join(self.joint_names)})", field=name)  # fmt: skip
-            if np.any(arr < 0) or (name == "base" and np.any(arr == 0)):
-                need = "> 0 (a zero base alarms on noise)" if name == "base" else "≥ 0"
-                msg = f"thresholds.{name} must be {need}, got {arr}; calibrate them instead"
-                raise InputError(msg, field=name)
-            arr = np.broadcast_to(arr, (nv,)).copy()
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
-        positive(self.release_time, "release_time", allow_zero=True, unit="s")
-
-    @property
-    def matrix(self) -> FloatArray:
-        """(nv, 5) coefficients c, columns in ``FEATURES`` order."""
-        return np.stack([np.asarray(getattr(self, n)) for n in FEATURES], axis=1)
-
-    @property
-    def needs_model(self) -> bool:
-        """True when the model terms are used (features need the regressor)."""
-        return bool(np.any(self.mass) or np.any(self.com))
-
-
-class _Features:
-    """Per-sample features φ by row in ``FEATURES`` order, with their envelope.
-
-    (5, nv) with a model, else the first three rows (the model rows would be zero). The array
-    returned is the envelope's buffer: valid until the next call (copy it to keep it).
-    """
-
-    def __init__(self, robot: RobotModel | None, release_time: float) -> None:
-        self.robot, self.release = robot, release_time
-        self.rows = 3
-        if robot is not None:
-            m = robot.model
-            pi = np.concatenate([m.inertias[i].toDynamicParameters() for i in range(1, m.njoints)])
-            self.abs_pi, self.mass_on_com = np.abs(pi), np.zeros_like(pi)
-            for b in range(m.njoints - 1):  # m_b on the first moments m·c of body b
-                self.mass_on_com[10 * b + 1 : 10 * b + 4] = pi[10 * b]
-            self.rows = 5
-        self.reset()
-
-    def reset(self) -> None:
-        self.t: float | None = None
-        self.env: FloatArray | None = None
-        self.dq_prev: FloatArray | None = None
-        self.ddq = np.zeros(0)
-        self._dt = self._decay = self._a = -1.0
-
-    def __call__(self, t: float, q: FloatArray, dq: FloatArray, ddq: FloatArray | None) -> FloatArray:  # noqa: E501  # fmt: skip
-        dt = 0.0 if self.t is None else t - self.t
-        if dt < 0:  # a new segment (calibration runs joined): start the envelope afresh
-            self.reset()
-            dt = 0.0
-        if dt != self._dt:  # the factors of this interval (constant at a fixed rate)
-            self._dt = dt
-            self._a = math.exp(-dt / 0.01)
-            self._decay = math.exp(-dt / self.release) if self.release > 0 else 0.0
-        if ddq is None:  # first-order filtered difference, time constant 10 ms
-            if self.dq_prev is None or dt <= 0:
-                self.ddq = np.zeros_like(dq)
-            else:
-                a = self._a
-                self.ddq = a * self.ddq + ((1 - a) / dt) * (dq - self.dq_prev)
-            ddq = self.ddq
-        self.dq_prev = dq
-        env = self.env
-        if env is None:  # the first sample: the envelope starts at the features
-            env = self.env = np.ones((self.rows, len(q)))
-            self._now = np.ones((self.rows, len(q)))
-            now, decay = env, 0.0
-        else:
-            now, decay = self._now, self._decay
-        np.abs(dq, out=now[1])
-        np.abs(ddq, out=now[2])
-        if self.robot is not None:
-            y = np.abs(pin.computeJointTorqueRegressor(self.robot.model, self.robot.data, q, dq, ddq))  # noqa: E501  # fmt: skip
-            np.dot(y, self.abs_pi, out=now[3])
-            np.dot(y, self.mass_on_com, out=now[4])
-        if now is not env:  # row 0 is 1 in both
-            if decay > 0.0:
-                env[1:] *= decay
-                np.maximum(env, now, out=env)
-            else:
-                env[:] = now
-        self.t = t
-        return env
-
-
-def _joint_state(s: JointSample, nv: int) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-    q = as_float_array(s.q, "sample.q", shape=(nv,))
-    dq = as_float_array(s.dq, "sample.dq", shape=(nv,))
-    return q, dq, None if s.ddq is None else as_float_array(s.ddq, "sample.ddq", shape=(nv,))
 
 
 def _fast_arrays(shape: tuple[int], *xs: object) -> bool:
@@ -218,137 +85,6 @@ def _fast_arrays(shape: tuple[int], *xs: object) -> bool:
             return False
         total += x.dot(x)  # NaN/Inf anywhere makes the sum non-finite
     return math.isfinite(total)
-
-
-def _envelope(phi: FloatArray, y: FloatArray, per_joint: int, rows: int = 1500) -> FloatArray:
-    """Tightest c ≥ 0 with φ_tj·c_j ≥ y_tj for all t, j (a linear programme, cutting planes).
-
-    The first ``per_joint`` features have a coefficient per joint; the others one shared by
-    all joints (the model's parameter errors). Each joint's mean threshold is weighed by
-    1/max_t y_tj, so that all joints are fitted equally tightly.
-    """
-    from scipy.optimize import linprog
-    from scipy.sparse import coo_matrix
-
-    n, nv, nf = phi.shape
-    w = np.maximum(y.max(axis=0), 1e-12)
-    col = np.empty((nv, nf), dtype=int)  # variable index of (joint, feature)
-    col[:, :per_joint] = np.arange(nv * per_joint).reshape(nv, per_joint)
-    col[:, per_joint:] = nv * per_joint + np.arange(nf - per_joint)
-    nx = nv * per_joint + nf - per_joint
-    scale = np.zeros(nx)
-    np.maximum.at(scale, col.ravel(), phi.max(axis=0).ravel())
-    used = scale > 1e-12
-    scale[~used] = 1.0
-    a = phi / w[None, :, None] / scale[col][None]  # (n, nv, nf), the rows of the programme
-    b = y / w
-    cost = np.zeros(nx)
-    np.add.at(cost, col.ravel(), a.mean(axis=0).ravel())
-    order = np.argsort(b, axis=0)
-    sel = [np.unique(np.concatenate([order[-rows // 2 :, j], np.linspace(0, n - 1, rows // 2)
-                                     .astype(int)])) for j in range(nv)]  # fmt: skip
-    bounds = [(0.0, None) if u else (0.0, 0.0) for u in used]
-    for _ in range(30):
-        tj = np.concatenate([np.stack([r, np.full(len(r), j)], 1) for j, r in enumerate(sel)])
-        vals = a[tj[:, 0], tj[:, 1]]  # (m, nf)
-        m = len(tj)
-        A = coo_matrix((-vals.ravel(), (np.repeat(np.arange(m), nf), col[tj[:, 1]].ravel())),
-                       shape=(m, nx))  # fmt: skip
-        res = linprog(cost, A_ub=A.tocsr(), b_ub=-b[tj[:, 0], tj[:, 1]], bounds=bounds)
-        if res.status != 0:  # pragma: no cover - the constant column keeps it feasible
-            raise InputError(f"threshold calibration failed: {res.message}", field="estimates")
-        gap = b - np.einsum("njf,jf->nj", a, res.x[col])
-        bad = gap > 1e-9
-        if not bad.any():
-            break
-        for j in range(nv):
-            idx = np.flatnonzero(bad[:, j])
-            sel[j] = np.union1d(sel[j], idx[np.argsort(gap[idx, j])[-rows:]])
-    return res.x[col] / scale[col]
-
-
-def _moving_average(x: FloatArray, width: int) -> FloatArray:
-    """Centred moving average of each column over ``width`` (odd) samples, edges held."""
-    kernel, h = np.ones(width) / width, width // 2
-    return np.stack([np.convolve(np.pad(c, h, mode="edge"), kernel, "valid") for c in x.T], 1)
-
-
-def _event_noise(tau: FloatArray, average: float = 0.005, dt: float = 1e-3) -> FloatArray:
-    """Robust std of τ̂, averaged over ``average`` [s], about its 0.5 s moving average."""
-    from scipy.signal import lfilter
-
-    a = np.exp(-dt / average) if average > 0 else 0.0
-    smooth = lfilter([1 - a], [1, -a], tau - tau[0], axis=0) + tau[0]
-    dev = smooth - _moving_average(smooth, 501)
-    return np.asarray(1.4826 * np.median(np.abs(dev - np.median(dev, 0)), axis=0))
-
-
-def calibrate_thresholds(
-    estimates: Sequence[ExternalTorqueEstimate] | ArrayLike,
-    samples: Sequence[JointSample] | None = None,
-    robot: RobotModel | None = None,
-    *,
-    kind: str = "dynamic",
-    k_sigma: float = 4.0,
-    margin: float = 2.0,
-    release_time: float = 0.05,
-    joint_names: Sequence[str] | None = None,
-) -> CollisionThresholds:
-    """Calibrate thresholds from estimates recorded in free motion (no contact at all).
-
-    Args:
-        estimates: the observer's estimates (invalid ones are dropped) or (N, nv) τ̂ [N·m].
-        samples: the joint samples they came from, one per estimate (``"dynamic"`` only).
-        robot: nominal model for the model terms (and the joint names); None: base, |q̇|,
-            |q̈| only.
-        kind: ``"static"`` (|mean| + k_sigma·std) or ``"dynamic"`` (module docstring).
-        k_sigma: noise multiplier [-].
-        margin: factor (≥ 1) on the model-error envelope [-].
-        release_time: the feature envelope's decay time [s].
-        joint_names: names when no robot is given (default ``joint0, joint1, ...``).
-
-    Raises:
-        InputError: unknown kind, fewer than 100 samples, margin < 1, samples missing or of
-            another length. ShapeError, NonFiniteError: bad arrays.
-    """
-    objs = isinstance(estimates, Sequence) and len(estimates) > 0 and isinstance(
-        estimates[0], ExternalTorqueEstimate)  # fmt: skip
-    keep = [bool(e.valid) for e in estimates] if objs else None  # type: ignore[union-attr]
-    raw = [e.tau_ext for e in estimates] if objs else estimates  # type: ignore[union-attr]
-    tau = as_float_array(raw, "estimates", ndim=2)  # type: ignore[arg-type]
-    nv = tau.shape[1]
-    names = robot.joint_names if robot is not None else tuple(
-        joint_names or (f"joint{i}" for i in range(nv)))  # fmt: skip
-    if len(names) != nv:
-        raise ShapeError(f"estimates have {nv} joints, the robot {len(names)}", field="estimates")
-    mask = np.ones(len(tau), dtype=bool) if keep is None else np.array(keep)
-    if mask.sum() < 100:
-        msg = f"calibration needs ≥ 100 valid free-motion samples, got {int(mask.sum())}"
-        raise InputError(msg + "; record longer (seconds at 1 kHz)", field="estimates")
-    k = positive(k_sigma, "k_sigma")
-    noise, smooth_noise = _event_noise(tau[mask], 0.0), _event_noise(tau[mask])
-    if kind == "static":
-        base = np.abs(tau[mask].mean(0)) + k * tau[mask].std(0)
-        return CollisionThresholds(names, np.maximum(base, 1e-9), kind="static", noise=noise,
-                                   smooth_noise=smooth_noise)  # fmt: skip
-    if kind != "dynamic":
-        raise InputError(f"kind must be 'static' or 'dynamic', got {kind!r}", field="kind")
-    if samples is None or len(samples) != len(tau):
-        msg = "dynamic thresholds need the joint samples of the estimates, one per estimate"
-        raise InputError(msg + " (e.g. list(samples_of(recording)))", field="samples")
-    if positive(margin, "margin") < 1:
-        raise InputError(f"margin must be ≥ 1, got {margin}", field="margin")
-    feats = _Features(robot, positive(release_time, "release_time", unit="s"))
-    phi = np.stack([feats(float(s.t), *_joint_state(s, nv)).T.copy() for s in samples])[mask]
-    tau = tau[mask]
-    smooth = _moving_average(tau, 41)
-    sigma = 1.4826 * np.median(np.abs(tau - smooth), axis=0) / np.sqrt(1 - 1 / 41)
-    c = _envelope(phi, np.abs(smooth), per_joint=3)
-    c *= margin  # the model-error bound must generalise to unseen speeds and poses
-    c[:, 0] = np.maximum(c[:, 0] + k * sigma, 1e-9)
-    return CollisionThresholds(names, c[:, 0], c[:, 1], c[:, 2], c[:, 3], c[:, 4],
-                               release_time=release_time, kind="dynamic", noise=noise,
-                               smooth_noise=smooth_noise)  # fmt: skip
 
 
 def step_detection_latency(amplitude: float, threshold: float, *, observer_gain: float = 50.0,
@@ -368,93 +104,6 @@ def step_detection_latency(amplitude: float, threshold: float, *, observer_gain:
         return float("inf")
     return float(-np.log(1 - th / a) / k + (max(int(debounce), 1) - 1) * dt)
 
-
-@dataclass(frozen=True)
-class Isolation:
-    """Where the contact is (module docstring).
-
-    Attributes:
-        joint: index of the most distal significant joint; joint_name: its name.
-        link: the link it moves, the most likely contact link.
-        candidates: the links consistent with the pattern, most likely first.
-        significant: indices of the joints whose peak residual reached the isolation level.
-        ratio: (nv,) peak 5 ms-averaged |τ̂_j − b_j| over the event so far, divided by the
-            significance level (≥ 1: significant) [-].
-        localization: with a ``localizer``, the point contact that best explains the event's
-            most significant 5 ms-averaged τ̂ − b among the candidate links and the link
-            before them; ``link`` is then its link and ``candidates`` are ordered by its link
-            probabilities. None without a localizer (or before the event's end).
-    """
-
-    joint: int
-    joint_name: str
-    link: str
-    candidates: tuple[str, ...]
-    significant: tuple[int, ...]
-    ratio: FloatArray
-    localization: ContactLocalization | None = None
-
-
-@dataclass(frozen=True)
-class CollisionEvent:
-    """One collision; at detection ``released_at`` and ``peak`` are None.
-
-    Attributes:
-        index: 1 for the detector's first collision, 2 for the next, ...
-        onset: estimated start [s]. detected_at: detection time [s]. latency: detected_at −
-            onset [s]. joints: indices in alarm at detection.
-        isolation: at detection (final events: from the event's peak residuals).
-        q: (nv,) configuration [rad], tau_ext: (nv,) estimate [N·m] and threshold: (nv,) θ
-            [N·m], all at detection. released_at: end [s]. peak: (nv,) max |τ̂_j| [N·m].
-    """
-
-    index: int
-    onset: float
-    detected_at: float
-    latency: float
-    joints: tuple[int, ...]
-    isolation: Isolation
-    q: FloatArray
-    tau_ext: FloatArray
-    threshold: FloatArray
-    released_at: float | None = None
-    peak: FloatArray | None = None
-
-
-@dataclass(frozen=True)
-class CollisionState:
-    """The detector's output for one sample.
-
-    Attributes:
-        t: time [s]. detected: a collision is active.
-        onset, detected_at, latency: of the active or last collision [s], None before one.
-        joints: indices above θ now. level: max_j |τ̂_j|/θ_j [-]. threshold: (nv,) θ [N·m].
-        isolation: of the active collision (refreshed each sample), None when none.
-        event: number of collisions so far. identification: the latest result of the
-            ``identify`` hook for the active collision, or None.
-    """
-
-    t: float
-    detected: bool
-    onset: float | None
-    detected_at: float | None
-    latency: float | None
-    joints: tuple[int, ...]
-    level: float
-    threshold: FloatArray
-    isolation: Isolation | None
-    event: int
-    identification: object | None = None
-
-
-@dataclass(frozen=True)
-class CollisionLog:
-    """:meth:`CollisionDetector.run`: per-sample t [s], flags, levels [-], final events."""
-
-    t: FloatArray
-    detected: np.ndarray
-    level: FloatArray
-    events: tuple[CollisionEvent, ...]
 
 
 class CollisionDetector:
@@ -544,7 +193,7 @@ class CollisionDetector:
         if localizer is not None and localizer.robot.joint_names != robot.joint_names:
             raise InputError("the localizer was built for another robot; build it from the "
                              "same robot model", field="localizer")  # fmt: skip
-        if localizer is not None and localizer._L is None:
+        if localizer is not None and localizer.whitening is None:
             raise InputError("the localizer needs a torque_noise (e.g. the thresholds' "
                              "smooth_noise)", field="localizer")  # fmt: skip
         self.localizer = localizer
@@ -556,7 +205,7 @@ class CollisionDetector:
         self._groups = [sorted(g, key=lambda n: n not in meshed) for g in groups]
         self._parents = [int(p) - 1 for p in robot.model.parents[1:]]
         model = robot if thresholds.needs_model else None
-        self._features = _Features(model, thresholds.release_time)
+        self._features = ThresholdFeatures(model, thresholds.release_time)
         self._c_rows = np.ascontiguousarray(thresholds.matrix.T[: self._features.rows])
         self._zeros = np.zeros(robot.nv)
         self._zeros.setflags(write=False)
@@ -617,7 +266,7 @@ class CollisionDetector:
                 raise ShapeError(f"estimate.tau_ext has {tau.shape[0]} values, the robot {nv} "
                                  f"joints ({', '.join(self.robot.joint_names)})",
                                  field="estimate.tau_ext")  # fmt: skip
-            q, dq, ddq = _joint_state(sample, nv)
+            q, dq, ddq = joint_state(sample, nv)
         t = float(estimate.t)
         if not math.isfinite(t) or abs(t - float(sample.t)) > 1e-6:
             msg = f"estimate at t = {t} s paired with the sample at t = {sample.t} s"
@@ -758,17 +407,35 @@ class CollisionDetector:
         if self.on_release is not None:
             self.on_release(final)
 
-    def run(self, estimates: Sequence[ExternalTorqueEstimate],
-            samples: Sequence[JointSample]) -> CollisionLog:  # fmt: skip
+    def run(self, estimates: ExternalTorqueSeries | Sequence[ExternalTorqueEstimate],
+            samples: Recording | Sequence[JointSample]) -> CollisionLog:  # fmt: skip
         """Reset, then :meth:`update` over a whole recording (same code path).
+
+        Args:
+            estimates: an estimator's series (``run(recording)`` of any
+                :class:`~forcesense.sensorless.estimation.protocol.TorqueEstimator`) or its
+                per-sample estimates.
+            samples: the recording they came from (columns matched to the robot's joints by
+                name) or its joint samples, one per estimate.
 
         Returns:
             per-sample times, flags and levels, and every event in its final form (one still
             active at the end has ``released_at = None``).
 
         Raises:
-            ShapeError: different numbers of estimates and samples; what ``update`` raises.
+            ShapeError: different numbers of estimates and samples. InputError: a series of
+                other joints. What ``update`` raises.
         """
+        names = self.robot.joint_names
+        if isinstance(estimates, ExternalTorqueSeries):
+            if estimates.joint_names != names:
+                raise InputError(f"the estimates are of joints {estimates.joint_names}, the "
+                                 f"detector's robot has {names}; run an estimator of this "
+                                 "robot", field="estimates")  # fmt: skip
+            estimates = [estimates.estimate(k) for k in range(len(estimates))]
+        if isinstance(samples, Recording):
+            rec = samples if samples.joint_names == names else samples.reordered(names)
+            samples = list(samples_of(rec))
         if len(estimates) != len(samples):
             raise ShapeError(f"{len(estimates)} estimates but {len(samples)} samples; give "
                              "one estimate per sample", field="samples")  # fmt: skip

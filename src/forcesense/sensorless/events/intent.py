@@ -40,7 +40,7 @@ import numpy as np
 from forcesense._validate import as_float_array, positive
 from forcesense.errors import InputError, ShapeError
 from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate
-from forcesense.sensorless.events.collision import CollisionState
+from forcesense.sensorless.events.reports import CollisionState
 
 __all__ = ["LABELS", "Classification", "ContactClassifier"]
 

@@ -1,14 +1,20 @@
 """The sensorless chain in one object: τ_ext, the contact wrench and collisions, per sample.
 
-:class:`ContactMonitor` joins an external-torque estimator (e.g. the
-:class:`~forcesense.sensorless.estimation.observer.MomentumObserver`), an optional
+:class:`ContactMonitor` joins an external-torque estimator (any
+:class:`~forcesense.sensorless.estimation.protocol.TorqueEstimator`: the
+:class:`~forcesense.sensorless.estimation.observer.MomentumObserver`, the residual, a learned
+or hybrid estimator), an optional
 :class:`~forcesense.sensorless.contact.wrench.ContactWrenchEstimator` (the wrench at a fixed link
 point, typically the end effector) and an optional
-:class:`~.collision.CollisionDetector`. Each :meth:`ContactMonitor.update`
-checks the sample once and runs the three in order on the same arrays; the numbers are those of
-the three objects used one after the other (the test suite checks this), without checking the
-arrays three times. :meth:`ContactMonitor.run` replays a whole
-:class:`~forcesense.recording.Recording` through the same per-sample path.
+:class:`~forcesense.sensorless.events.collision.CollisionDetector`. Each
+:meth:`ContactMonitor.update` checks the sample once and runs the three in order on the same
+arrays; the numbers are those of the three objects used one after the other (the test suite
+checks this). For a model-based estimator
+(:class:`~forcesense.sensorless.estimation.estimator.ExternalTorqueEstimator`) the sample is
+checked once for all three; any other estimator gets the sample through its ``update``.
+:meth:`ContactMonitor.run` replays a whole :class:`~forcesense.recording.Recording`: through
+the same per-sample path for a model-based estimator, else through the estimator's ``run``
+(its batch path, equal to its ``update`` loop) and then the wrench and the detector per sample.
 
 The collision detector's hooks (``on_collision``, ``on_release``, ``identify``) run from inside
 :meth:`ContactMonitor.update`, so a reaction (stop, retract, comply) happens in the same control
@@ -27,9 +33,17 @@ from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError
 from forcesense.recording import Recording
 from forcesense.sensorless.contact.wrench import ContactWrenchEstimate, ContactWrenchEstimator
-from forcesense.sensorless.estimation.estimator import ExternalTorqueEstimator, ExternalTorqueSeries
-from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, JointSample, samples_of
-from forcesense.sensorless.events.collision import CollisionDetector, CollisionEvent, CollisionState
+from forcesense.sensorless.estimation.estimator import ExternalTorqueEstimator
+from forcesense.sensorless.estimation.protocol import TorqueEstimator
+from forcesense.sensorless.estimation.samples import (
+    ExternalTorqueEstimate,
+    ExternalTorqueSeries,
+    JointSample,
+    joint_state,
+    samples_of,
+)
+from forcesense.sensorless.events.collision import CollisionDetector
+from forcesense.sensorless.events.reports import CollisionEvent, CollisionState
 
 __all__ = ["ContactMonitor", "MonitorLog", "MonitorState"]
 
@@ -75,22 +89,31 @@ class ContactMonitor:
     """External torques, the contact wrench at a point and collision detection (module docstring).
 
     Args:
-        estimator: the external joint torque estimator (its inputs say torques or currents).
+        estimator: the external joint torque estimator, any
+            :class:`~forcesense.sensorless.estimation.protocol.TorqueEstimator`.
         contact: the wrench at a fixed link point, or None.
         detector: collision detection, or None.
 
     Raises:
-        InputError: the parts were built for robots with other joints.
+        InputError: an estimator that does not serve the protocol; the parts were built for
+            robots with other joints.
     """
 
     def __init__(
         self,
-        estimator: ExternalTorqueEstimator,
+        estimator: TorqueEstimator,
         *,
         contact: ContactWrenchEstimator | None = None,
         detector: CollisionDetector | None = None,
     ) -> None:
-        names = estimator.joint_names
+        if not isinstance(estimator, TorqueEstimator):
+            raise InputError(
+                f"{type(estimator).__name__} is not a TorqueEstimator (joint_names, nv, "
+                "reset, update, run); pass a MomentumObserver, an InverseDynamicsResidual or "
+                "a forcesense.learned.LearnedTorqueEstimator",
+                field="estimator",
+            )
+        names = tuple(estimator.joint_names)
         for what, part in (("contact", contact), ("detector", detector)):
             if part is not None and part.robot.joint_names != names:
                 raise InputError(
@@ -100,6 +123,8 @@ class ContactMonitor:
                 )
         self.estimator, self.contact, self.detector = estimator, contact, detector
         self._shape = (estimator.nv,)
+        # the model-based estimators share their checked arrays (one check for all three parts)
+        self._fast = estimator if isinstance(estimator, ExternalTorqueEstimator) else None
 
     def reset(self) -> None:
         """Forget the history of every part (a new recording)."""
@@ -111,12 +136,15 @@ class ContactMonitor:
         """Process one sample: estimate τ_ext, then the wrench, then detect.
 
         Raises:
-            What the estimator's ``update`` raises (checked once here, state unchanged on a
-            bad sample); ShapeError/NonFiniteError: a malformed ``sample.ddq``;
-            InputError: time not increasing (detector).
+            What the estimator's ``update`` raises (state unchanged on a bad sample; for a
+            model-based estimator the sample is checked once here for all three parts);
+            ShapeError/NonFiniteError: a malformed ``sample.ddq`` (or estimate); InputError:
+            time not increasing (detector).
         """
+        est = self._fast
+        if est is None:
+            return self._generic(sample)
         t = float(sample.t)
-        est = self.estimator
         q, dq, raw = est.inputs.arrays(sample)
         ddq = sample.ddq
         if ddq is not None and not (
@@ -126,10 +154,36 @@ class ContactMonitor:
             ddq = as_float_array(ddq, "sample.ddq", shape=self._shape)
         return self._step(t, q, dq, raw, ddq)
 
+    def _generic(self, sample: JointSample) -> MonitorState:
+        """:meth:`update` for an estimator other than a model-based one."""
+        q, dq, ddq = joint_state(sample, self.estimator.nv)  # before the estimator's state moves
+        return self._parts(self.estimator.update(sample), q, dq, ddq)
+
+    def _parts(self, e: ExternalTorqueEstimate, q: FloatArray, dq: FloatArray,
+               ddq: FloatArray | None) -> MonitorState:  # fmt: skip
+        """The wrench and the detector on an estimate from any estimator (checked here)."""
+        valid = bool(e.valid)
+        tau = as_float_array(e.tau_ext, "estimate.tau_ext", shape=self._shape, finite=False)
+        if not valid:  # an estimate not to be used (e.g. NaN before a history is full)
+            tau[~np.isfinite(tau)] = 0.0
+        elif not math.isfinite(tau.dot(tau)):
+            as_float_array(tau, "estimate.tau_ext")  # the NonFiniteError
+        tau.setflags(write=False)
+        std = None
+        if e.std is not None:
+            std = as_float_array(e.std, "estimate.std", shape=self._shape, finite=False)
+        return self._downstream(e, float(e.t), q, dq, ddq, tau, std, valid)
+
     def _step(self, t: float, q: FloatArray, dq: FloatArray, raw: FloatArray,
               ddq: FloatArray | None) -> MonitorState:  # fmt: skip
-        tau, std, gap, valid = self.estimator._step(t, q, dq, raw)
+        tau, std, gap, valid = self._fast._step(t, q, dq, raw)  # type: ignore[union-attr]
         estimate = ExternalTorqueEstimate(t, tau, std, gap, valid)
+        return self._downstream(estimate, t, q, dq, ddq, tau, std, valid)
+
+    def _downstream(self, estimate: ExternalTorqueEstimate, t: float, q: FloatArray,
+                    dq: FloatArray, ddq: FloatArray | None, tau: FloatArray,
+                    std: FloatArray | None, valid: bool) -> MonitorState:  # fmt: skip
+        """The wrench, then the detector, on checked arrays (float64 (nv,), finite τ)."""
         wrench = None
         if self.contact is not None:
             noise, big = self.contact._noise_of(std)
@@ -142,20 +196,32 @@ class ContactMonitor:
     def run(
         self, recording: Recording, *, progress: Callable[[int, int], None] | None = None
     ) -> MonitorLog:
-        """Reset, then :meth:`update` over every sample of ``recording`` (same code path).
+        """Reset, then estimate, solve and detect over every sample of ``recording``.
 
-        ``progress(done, total)`` is called about every 1 % of the samples, and at the end.
+        A model-based estimator goes through :meth:`update`'s per-sample path; any other
+        estimator through its own ``run`` (the same numbers as its ``update`` loop), the
+        wrench and the detector then per sample. ``progress(done, total)`` is called about
+        every 1 % of the samples, and at the end.
 
         Raises:
             InputError: the recording lacks the estimator's signal; what :meth:`update` raises.
         """
-        rec = recording
-        if rec.joint_names != self.estimator.joint_names:
-            rec = rec.reordered(self.estimator.joint_names)
-        if (rec.tau if self.estimator.inputs.signal == "tau" else rec.current) is None:
-            self.estimator.inputs.check(float(rec.t[0]), rec.q[0], rec.dq[0], None)
+        names = tuple(self.estimator.joint_names)
+        rec = recording if recording.joint_names == names else recording.reordered(names)
+        est = self._fast
+        if est is not None and (rec.tau if est.inputs.signal == "tau" else rec.current) is None:
+            est.inputs.check(float(rec.t[0]), rec.q[0], rec.dq[0], None)
         self.reset()
         n, nv = len(rec), self.estimator.nv
+        series = None
+        if est is None:
+            if progress is not None:
+                progress(0, n)
+            series = self.estimator.run(rec)
+            if len(series) != n or tuple(series.joint_names) != names:
+                raise InputError(f"{type(self.estimator).__name__}.run gave {len(series)} "
+                                 f"estimates of joints {series.joint_names} for {n} samples "
+                                 f"of {names}", field="estimator")  # fmt: skip
         tau_ext, std = np.zeros((n, nv)), np.full((n, nv), np.nan)
         flags = np.zeros((n, 3), dtype=bool)
         wrench = None if self.contact is None else np.full((n, 6), np.nan)
@@ -169,12 +235,15 @@ class ContactMonitor:
             if progress is not None and k % every == 0:
                 progress(k, n)
             before = None if self.detector is None else self.detector._last
-            st = self.update(s)
-            e = st.estimate
-            tau_ext[k] = e.tau_ext
-            if e.std is not None:
-                std[k], has_std = e.std, True
-            flags[k] = e.gap, e.valid, self.estimator.last_out_of_range
+            if est is not None:
+                st = self.update(s)
+                e = st.estimate
+                tau_ext[k] = e.tau_ext
+                if e.std is not None:
+                    std[k], has_std = e.std, True
+                flags[k] = e.gap, e.valid, est.last_out_of_range
+            elif series is not None:  # the recording's arrays are checked: q, q̇, q̈ need no copies
+                st = self._parts(series.estimate(k), s.q, s.dq, s.ddq)
             if st.wrench is not None and wrench is not None and w_ok is not None:
                 wrench[k], w_ok[k] = st.wrench.vector, st.wrench.valid
             if st.collision is not None and detected is not None and level is not None:
@@ -186,10 +255,11 @@ class ContactMonitor:
             events.append(self.detector._final(None))
         if progress is not None:
             progress(n, n)
-        series = ExternalTorqueSeries(
-            rec.t.copy(), tau_ext, std if has_std else None, flags[:, 0].copy(),
-            flags[:, 1].copy(), flags[:, 2].copy(), self.estimator.joint_names,
-        )  # fmt: skip
+        if series is None:
+            series = ExternalTorqueSeries(
+                rec.t.copy(), tau_ext, std if has_std else None, flags[:, 0].copy(),
+                flags[:, 1].copy(), flags[:, 2].copy(), names,
+            )  # fmt: skip
         for arr in (wrench, w_ok, detected, level):
             if arr is not None:
                 arr.setflags(write=False)

@@ -54,24 +54,24 @@ user templates (several per label allowed). Orientation matters by default (an `
 not a ``down`` one), which is why the surface coordinates are oriented by ``up``.
 
 Units: SI throughout (t [s], points [m], forces [N]); classifier distances in unit-box units.
+
+Modules: :mod:`.samples` (one checked sample), :mod:`.paths` (the path filters),
+:mod:`.strokes`, :mod:`.buttons`, :mod:`.recognition`; the mesh queries
+(:func:`closest_points_on_mesh`, :func:`outward_normal`) are
+:mod:`forcesense.robot.meshes`'s, re-exported here.
 """
 
 from __future__ import annotations
 
+from forcesense.robot.meshes import closest_points_on_mesh, outward_normal
 from forcesense.sensorless.touch.buttons import ButtonEvent, ButtonPanel, VirtualButton
 from forcesense.sensorless.touch.recognition import (
     BUILTIN_TEMPLATES,
     StrokeClassifier,
     StrokeMatch,
 )
-from forcesense.sensorless.touch.strokes import (
-    Stroke,
-    StrokeRecorder,
-    SurfaceStroke,
-    closest_points_on_mesh,
-    outward_normal,
-    sample_from_localization,
-)
+from forcesense.sensorless.touch.samples import sample_from_localization
+from forcesense.sensorless.touch.strokes import Stroke, StrokeRecorder, SurfaceStroke
 
 __all__ = [
     "BUILTIN_TEMPLATES",

@@ -1,4 +1,4 @@
-"""Virtual buttons on a link's surface with press and release events (see :mod:`.gestures`).
+"""Virtual buttons on a link's surface with press and release events (:mod:`.touch`).
 
 Units: SI (t [s], points [m], forces [N]).
 """
@@ -8,17 +8,19 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from forcesense._validate import FloatArray, as_float_array, positive
 from forcesense.errors import InputError
-
-if TYPE_CHECKING:
-    pass
-from forcesense.sensorless.touch.strokes import _check_link, _force, _point_or_none, _time
+from forcesense.sensorless.touch.samples import (
+    check_link,
+    contact_force,
+    contact_point,
+    sample_time,
+)
 
 __all__ = ["ButtonEvent", "ButtonPanel", "VirtualButton"]
 
@@ -55,7 +57,7 @@ class VirtualButton:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise InputError(f"name must be a non-empty string, got {self.name!r}", field="name")
-        _check_link(self.link)
+        check_link(self.link)
         c = as_float_array(self.center_in_link, "center_in_link", shape=(3,), readonly=True)
         object.__setattr__(self, "center_in_link", c)
         r = positive(self.radius, "radius", unit="m")
@@ -159,10 +161,10 @@ class ButtonPanel:
             force: force magnitude [N].
             contact: the contact flag of the source.
         """
-        tt = _time(t, self._last_t)
+        tt = sample_time(t, self._last_t)
         self._last_t = tt
-        p = _point_or_none(point_in_link)
-        f = _force(force)
+        p = contact_point(point_in_link)
+        f = contact_force(force)
         touching = bool(contact) and p is not None and link is not None
         dist: dict[str, float] = {}
         if touching and p is not None:

@@ -1,6 +1,6 @@
 """Stroke recognition: a $1-style template matcher with lines, letters and digits built in.
 
-See :mod:`.gestures`; distances are in unit-box units.
+See :mod:`.touch`; distances are in unit-box units.
 
 **Hooks.** A stroke reconstructed from joint torques often carries a hook at either end: the
 finger's force ramps up and down there, so the first and last samples are the noisiest, and a
@@ -17,17 +17,14 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from forcesense._validate import FloatArray, as_float_array, positive
 from forcesense.errors import InputError
-
-if TYPE_CHECKING:
-    pass
-from forcesense.sensorless.touch.strokes import SurfaceStroke, _resample_by_length
+from forcesense.sensorless.touch.paths import resample_by_length
+from forcesense.sensorless.touch.strokes import SurfaceStroke
 
 __all__ = ["BUILTIN_TEMPLATES", "StrokeClassifier", "StrokeMatch"]
 
@@ -159,7 +156,7 @@ class StrokeClassifier:
         ext = np.ptp(P, axis=0)
         if float(ext.max()) <= 1e-12:
             raise InputError(f"{name} has no extent (all points equal)", field=name)
-        Q = _resample_by_length(P, None, self.n_points)
+        Q = resample_by_length(P, None, self.n_points)
         if self.rotation_invariant:
             c = Q.mean(axis=0)
             a = -math.atan2(Q[0, 1] - c[1], Q[0, 0] - c[0])
@@ -220,7 +217,7 @@ class StrokeClassifier:
         if self.max_trim <= 0:
             return [(0.0, uv)]
         n = 8 * self.n_points
-        P = _resample_by_length(uv, None, n)
+        P = resample_by_length(uv, None, n)
         cuts = np.arange(0.0, self.max_trim + 1e-9, self.trim_step)
         out = []
         for a in cuts:

@@ -1,38 +1,45 @@
-"""Strokes on a link's surface: recording, smoothing, resampling, flattening (see :mod:`.gestures`).
+"""Strokes on a link's surface: recording, smoothing, resampling, flattening (:mod:`.touch`).
 
-Units: SI (t [s], points [m], forces [N]).
+The samples' checks are :mod:`.samples`, the path filters :mod:`.paths` and the mesh queries
+(snapping, outward normal) :mod:`forcesense.robot.meshes`. Units: SI (t [s], points [m],
+forces [N]).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcesense._validate import FloatArray, as_float_array, positive
+from forcesense._moved import moved_name
+from forcesense._validate import FloatArray, as_float_array, positive, readonly
 from forcesense.errors import InputError
-from forcesense.robot.meshes import LinkMesh
+from forcesense.robot.meshes import LinkMesh, closest_points_on_mesh, outward_normal
+from forcesense.sensorless.touch.paths import resample_by_length, robust_smooth, running_median
+from forcesense.sensorless.touch.samples import (
+    check_link,
+    contact_force,
+    contact_point,
+    sample_time,
+)
 
-if TYPE_CHECKING:
-    from forcesense.sensorless.contact.localization import ContactLocalization
+__all__ = ["Stroke", "StrokeRecorder", "SurfaceStroke"]
 
-__all__ = [
-    "Stroke",
-    "StrokeRecorder",
-    "SurfaceStroke",
-    "closest_points_on_mesh",
-    "outward_normal",
-    "sample_from_localization",
-]
+# names that moved to other modules in 0.2.0
+_MOVED = {
+    "closest_points_on_mesh": "forcesense.robot.meshes.closest_points_on_mesh",
+    "outward_normal": "forcesense.robot.meshes.outward_normal",
+    "sample_from_localization": "forcesense.sensorless.touch.samples.sample_from_localization",
+}
 
 
-def _ro(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
+def __getattr__(name: str) -> object:
+    if name in _MOVED:
+        raise moved_name(__name__, name, _MOVED)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _unit(v: ArrayLike, name: str) -> FloatArray:
@@ -41,234 +48,6 @@ def _unit(v: ArrayLike, name: str) -> FloatArray:
     if n < 1e-12:
         raise InputError(f"{name} must be a non-zero 3-vector, got {a.tolist()}", field=name)
     return a / n
-
-
-def _check_link(link: object, name: str = "link") -> str:
-    if not isinstance(link, str) or not link:
-        raise InputError(f"{name} must be a non-empty link name, got {link!r}", field=name)
-    return link
-
-
-def _time(t: object, last: float | None, name: str = "t") -> float:
-    try:
-        v = float(t)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number [s], got {t!r}", field=name) from None
-    if not math.isfinite(v):
-        raise InputError(f"{name} must be finite, got {v}", field=name)
-    if last is not None and v <= last:
-        raise InputError(
-            f"{name} must increase from sample to sample: got {v} after {last} [s]", field=name
-        )
-    return v
-
-
-def _point_or_none(p: ArrayLike | None) -> FloatArray | None:
-    """The point as a (3,) array, or None when absent or not finite (treated as no contact)."""
-    if p is None:
-        return None
-    a = as_float_array(p, "point_in_link", shape=(3,), finite=False)
-    return a if bool(np.all(np.isfinite(a))) else None
-
-
-def _force(f: object) -> float:
-    try:
-        v = float(f)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InputError(f"force must be a number [N], got {f!r}", field="force") from None
-    if math.isnan(v):
-        return 0.0  # an unknown force counts as no force
-    if v < 0:
-        raise InputError(f"force is a magnitude and must be ≥ 0 [N], got {v}", field="force")
-    return v
-
-
-# --------------------------------------------------------------------------- mesh helpers
-
-
-def closest_points_on_mesh(mesh: LinkMesh, points: ArrayLike) -> tuple[FloatArray, np.ndarray]:
-    """The closest point on ``mesh`` to each of ``points`` (link frame [m]) and its face index.
-
-    Brute force over all triangles (vectorized; fine for the few hundred faces of a
-    collision mesh): per triangle, the projection on its plane when it falls inside, else the
-    nearest point of its three edges.
-
-    Raises:
-        InputError: an empty mesh; points not of shape (3,) or (N, 3), or not finite.
-    """
-    P = as_float_array(points, "points", ndim=(1, 2))
-    single = P.ndim == 1
-    P = P.reshape(-1, 3) if P.shape[-1] == 3 else P
-    if P.ndim != 2 or P.shape[1] != 3:
-        raise InputError(f"points must have shape (3,) or (N, 3), got {P.shape}", field="points")
-    if not len(mesh.faces):
-        raise InputError(f"link {mesh.link} has an empty mesh", field="mesh")
-    V, F = mesh.vertices, np.asarray(mesh.faces)
-    a = V[F[:, 0]]
-    e0, e1 = V[F[:, 1]] - a, V[F[:, 2]] - a
-    d00, d01, d11 = (np.einsum("fj,fj->f", p, q) for p, q in ((e0, e0), (e0, e1), (e1, e1)))
-    d22 = d00 - 2 * d01 + d11
-    den = d00 * d11 - d01 * d01
-    ok = den > 1e-12 * np.maximum(d00 * d11, 1e-300)  # degenerate faces: only their edges
-    safe = np.where(ok, den, 1.0)
-    aa = np.einsum("fj,fj->f", a, a)
-    ae0, ae1 = np.einsum("fj,fj->f", a, e0), np.einsum("fj,fj->f", a, e1)
-    out = np.empty_like(P)
-    face = np.empty(len(P), dtype=np.int64)
-    for s in range(0, len(P), 512):
-        x = P[s : s + 512]
-        vv = np.einsum("kj,kj->k", x, x)[:, None] - 2 * x @ a.T + aa  # |x − a|²
-        v0 = x @ e0.T - ae0  # (x − a)·e0
-        v1 = x @ e1.T - ae1
-        beta = (d11 * v0 - d01 * v1) / safe
-        gamma = (d00 * v1 - d01 * v0) / safe
-        inside = ok & (beta >= 0) & (gamma >= 0) & (beta + gamma <= 1)
-        # squared distance to the plane point a + β·e0 + γ·e1 (inside) or to the three edges
-        dp = vv - beta * v0 - gamma * v1
-        best = np.where(inside, dp, np.inf)
-        kind = np.zeros(best.shape, dtype=np.int8)
-        par = np.zeros(best.shape)
-        w2 = v1 - v0 - d01 + d00  # (x − b)·(c − b)
-        ww = vv - 2 * v0 + d00  # |x − b|²
-        for code, dot, ee, base in ((1, v0, d00, vv), (2, v1, d11, vv), (3, w2, d22, ww)):
-            t = np.clip(dot / np.maximum(ee, 1e-30), 0.0, 1.0)
-            dq = base - 2 * t * dot + t * t * ee
-            better = dq < best
-            best = np.where(better, dq, best)
-            kind = np.where(better, code, kind)
-            par = np.where(better, t, par)
-        j = np.argmin(best, axis=1)
-        r = np.arange(len(x))
-        kj, tj, fa, f0, f1 = kind[r, j], par[r, j], a[j], e0[j], e1[j]
-        q = fa + beta[r, j, None] * f0 + gamma[r, j, None] * f1
-        q = np.where((kj == 1)[:, None], fa + tj[:, None] * f0, q)
-        q = np.where((kj == 2)[:, None], fa + tj[:, None] * f1, q)
-        q = np.where((kj == 3)[:, None], fa + f0 + tj[:, None] * (f1 - f0), q)
-        out[s : s + 512] = q
-        face[s : s + 512] = j
-    if single:
-        return out[0], face[:1]
-    return out, face
-
-
-def outward_normal(mesh: LinkMesh, points: ArrayLike) -> FloatArray:
-    """The mean outward normal (link frame, unit) of the faces closest to ``points``.
-
-    A good ``outward`` hint for :meth:`Stroke.planar` where the link origin is not inside the
-    link.
-
-    Raises:
-        InputError: as :func:`closest_points_on_mesh`; normals that cancel out.
-    """
-    _, face = closest_points_on_mesh(mesh, points)
-    n = np.asarray(mesh.normals)[face].sum(axis=0)
-    norm = float(np.linalg.norm(n))
-    if norm < 1e-9:
-        raise InputError(
-            "the closest faces' normals cancel out; no outward direction", field="points"
-        )
-    return n / norm
-
-
-def sample_from_localization(
-    loc: ContactLocalization, t: float | None = None
-) -> tuple[float, str, FloatArray, float, bool]:
-    """One (t, link, point_in_link, force, contact) sample from a localizer's answer.
-
-    For :meth:`StrokeRecorder.update` and :meth:`ButtonPanel.update` (``*sample``): the force
-    is |``force_in_world``| [N], the contact flag ``loc.valid``.
-
-    Args:
-        loc: a :class:`~forcesense.sensorless.contact.localization.ContactLocalization` (or anything
-            with its ``link``, ``point_in_link``, ``force_in_world``, ``valid``, ``t``).
-        t: the time [s]; default ``loc.t``.
-
-    Raises:
-        InputError: no time given and ``loc.t`` is None.
-    """
-    tt = loc.t if t is None else t
-    if tt is None:
-        raise InputError("the localization has no time; pass t", field="t")
-    f = float(np.linalg.norm(np.asarray(loc.force_in_world, dtype=float)))
-    p = np.asarray(loc.point_in_link, dtype=float)
-    return float(tt), loc.link, p, f, bool(loc.valid)
-
-
-# --------------------------------------------------------------------------- strokes
-
-
-def _running_median(x: FloatArray, window: int) -> FloatArray:
-    if window <= 1 or len(x) < 3:
-        return x.copy()
-    h = min(window // 2, (len(x) - 1) // 2)
-    if h < 1:
-        return x.copy()
-    pad = np.concatenate([np.repeat(x[:1], h, 0), x, np.repeat(x[-1:], h, 0)])
-    win = np.lib.stride_tricks.sliding_window_view(pad, 2 * h + 1, axis=0)  # (n, 3, w)
-    med = np.median(win, axis=-1)
-    # the ends: shrink the window symmetrically so the first/last points stay unbiased
-    for i in range(h):
-        med[i] = np.median(x[: 2 * i + 1], axis=0)
-        med[-1 - i] = np.median(x[len(x) - 2 * i - 1 :], axis=0)
-    return med
-
-
-def _local_linear(t: FloatArray, x: FloatArray, bandwidth: float,
-                  weights: FloatArray | None = None) -> FloatArray:  # fmt: skip
-    """Gaussian-kernel local-linear regression of x(t) evaluated at the sample times."""
-    if bandwidth <= 0 or len(t) < 3:
-        return x.copy()
-    out = np.empty_like(x)
-    for s in range(0, len(t), 512):
-        dt = t[None, :] - t[s : s + 512, None]  # (k, n)
-        w = np.exp(-0.5 * (dt / bandwidth) ** 2)
-        if weights is not None:
-            w = w * weights[None, :]
-        s0 = w.sum(1)
-        s1 = (w * dt).sum(1)
-        s2 = (w * dt * dt).sum(1)
-        wx = w @ x
-        wtx = (w * dt) @ x
-        det = s0 * s2 - s1 * s1
-        good = det > 1e-12 * np.maximum(s0 * s2, 1e-300)
-        lin = (s2[:, None] * wx - s1[:, None] * wtx) / np.where(good, det, 1.0)[:, None]
-        out[s : s + 512] = np.where(good[:, None], lin, wx / np.maximum(s0, 1e-300)[:, None])
-    return out
-
-
-def _robust_smooth(t: FloatArray, x: FloatArray, bandwidth: float, iterations: int) -> FloatArray:
-    """Local-linear smoothing with bisquare robustness iterations (Cleveland's LOWESS).
-
-    After each pass, a sample whose distance from the smoothed path exceeds 4.685 robust
-    standard deviations (s = 1.4826 × the median distance, at least 0.1 mm) gets weight 0,
-    nearer ones (1 − u²)², u the distance over that bound; the smoother is rerun with these
-    weights, so bursts of wrong points (a tracker briefly on another near-equal fit) stop
-    dragging the path.
-    """
-    S = _local_linear(t, x, bandwidth)
-    if bandwidth <= 0 or len(t) < 3:
-        return S
-    for _ in range(iterations):
-        r = np.linalg.norm(x - S, axis=1)
-        bound = 4.685 * max(1.4826 * float(np.median(r)), 1e-4)
-        u = np.minimum(r / bound, 1.0)
-        S = _local_linear(t, x, bandwidth, (1.0 - u * u) ** 2 + 1e-12)
-    return S
-
-
-def _resample_by_length(P: FloatArray, spacing: float | None, n: int | None = None) -> FloatArray:
-    """Points equidistant along the polyline P (every ``spacing`` or ``n`` in all)."""
-    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    L = float(s[-1])
-    if L <= 0:
-        return np.repeat(P[:1], n or 1, 0)
-    if n is None:
-        n = max(2, math.ceil(L / (spacing or 1.0)) + 1)
-    keep = np.concatenate([[True], seg > 0])
-    s, Q = s[keep], P[keep]
-    si = np.linspace(0.0, L, n)
-    return np.stack([np.interp(si, s, Q[:, k]) for k in range(P.shape[1])], axis=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -363,7 +142,7 @@ class Stroke:
         Raises:
             InputError: bad shapes, non-finite values, times not increasing, bad parameters.
         """
-        _check_link(link)
+        check_link(link)
         T = as_float_array(t, "t", ndim=1)
         P = as_float_array(points, "points", shape=(len(T), 3))
         Fv = (
@@ -389,12 +168,14 @@ class Stroke:
                 field="robust_iterations",
             )
         sp = positive(spacing, "spacing", unit="m")
-        S = _robust_smooth(T, _running_median(P, median_window), bw, robust_iterations)
+        S = robust_smooth(T, running_median(P, median_window), bw, robust_iterations)
         if mesh is not None:
             S = closest_points_on_mesh(mesh, S)[0]
-        path = _resample_by_length(S, sp)
-        out = None if mesh is None else _ro(outward_normal(mesh, path))
-        return cls(link, _ro(T), _ro(P), _ro(Fv), _ro(S), _ro(path), sp, out)
+        path = resample_by_length(S, sp)
+        out = None if mesh is None else readonly(outward_normal(mesh, path))
+        return cls(
+            link, readonly(T), readonly(P), readonly(Fv), readonly(S), readonly(path), sp, out
+        )
 
     @property
     def duration(self) -> float:
@@ -455,7 +236,8 @@ class Stroke:
         ev = self._up(up, n)
         eu = np.cross(ev, n)
         uv = np.stack([X @ eu, X @ ev], axis=1)
-        return SurfaceStroke(_ro(uv), "plane", _ro(c), _ro(np.stack([eu, ev, n])), 0.0, self.link)
+        axes = readonly(np.stack([eu, ev, n]))
+        return SurfaceStroke(readonly(uv), "plane", readonly(c), axes, 0.0, self.link)
 
     def unrolled(
         self, axis_point: ArrayLike = (0.0, 0.0, 0.0), axis_direction: ArrayLike = (0.0, 0.0, 1.0)
@@ -489,7 +271,8 @@ class Stroke:
         hm = float(h.mean())
         uv = np.stack([radius * th, h - hm], axis=1)
         return SurfaceStroke(
-            _ro(uv), "cylinder", _ro(a0 + hm * ev), _ro(np.stack([eu, ev, n])), radius, self.link
+            readonly(uv), "cylinder", readonly(a0 + hm * ev), readonly(np.stack([eu, ev, n])),
+            radius, self.link,
         )
 
 
@@ -597,12 +380,12 @@ class StrokeRecorder:
             force: force magnitude [N] (NaN: no contact).
             contact: the contact flag of the source (e.g. ``ContactLocalization.valid``).
         """
-        tt = _time(t, self._last_t)
+        tt = sample_time(t, self._last_t)
         self._last_t = tt
-        p = _point_or_none(point_in_link)
-        f = _force(force)
+        p = contact_point(point_in_link)
+        f = contact_force(force)
         if link is not None:
-            _check_link(link)
+            check_link(link)
         touching = bool(contact) and p is not None and link is not None
         done: Stroke | None = None
         if self._link is not None:
