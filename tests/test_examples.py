@@ -40,3 +40,9 @@ def test_sensorless_push_finds_the_force():
 def test_replay_real_panda_shows_the_model_error():
     worst = _run("replay_real_panda")  # the bundled model's error on a real Panda, 3.97 N·m
     assert 3.5 < worst < 4.5
+
+
+def test_learned_hybrid_beats_the_observer_on_unseen_recordings():
+    pytest.importorskip("mujoco")
+    pytest.importorskip("torch")
+    assert _run("learned_hybrid") < 0.7  # RMSE ratio hybrid / observer, 0.46 today

@@ -121,6 +121,22 @@ def test_bad_mappings_are_refused_with_the_key(tmp_path, text, match):
         read_mapping_toml(path)
 
 
+def test_log_and_bag_mappings_share_one_schema_check(tmp_path):
+    from forcesense.io.bags import read_bag_mapping_toml
+
+    path = tmp_path / "bad.toml"
+    path.write_text('joint_names = ["a"]\n[streams.q]\nfile = "a"\nkind = "q"\nscale = "x"\n')
+    with pytest.raises(InputError, match=r"bad\.toml: \[streams\.q\] scale must be a number"):
+        read_mapping_toml(path)
+    path.write_text('[topics.arm]\ntopic = "/a"\nscale = "x"\n')
+    with pytest.raises(InputError, match=r"bad\.toml: \[topics\.arm\] scale must be a number"):
+        read_bag_mapping_toml(path)
+    for text in ('joint_names = "a"\n', 'robot = 5\njoint_names = ["a"]\n'):
+        path.write_text(text + '[streams.q]\nfile = "a"\nkind = "q"\n')
+        with pytest.raises(InputError, match=r"bad\.toml: (joint_names|robot) must be"):
+            read_mapping_toml(path)
+
+
 def test_unknown_unit_is_a_unit_error():
     with pytest.raises(UnitError):
         StreamSpec("i", "i.csv", "current", unit="kA")

@@ -28,7 +28,7 @@ MOVED_MODULES: dict[str, str] = {
     _S + "localization": _S + "contact.localization",
     _S + "multicontact": _S + "contact.multicontact",
     _S + "tracking": _S + "contact.tracking",
-    _S + "collision": _S + "events.collision",
+    _S + "collision": _S + "events",
     _S + "intent": _S + "events.intent",
     _S + "monitor": _S + "events.monitor",
     _S + "strokes": _S + "touch.strokes",

@@ -64,11 +64,10 @@ def skew(v: ArrayLike) -> FloatArray:
     if a.shape[-1:] != (3,):
         raise ShapeError(f"v must have shape (..., 3), got {a.shape}", field="v")
     x, y, z = a[..., 0], a[..., 1], a[..., 2]
-    zero = np.zeros_like(x)
-    return np.stack(
-        [np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)],
-        -2,
-    )
+    S = np.zeros((*a.shape, 3))  # filled in place: a few times faster than stacking
+    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -z, y, -x
+    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = z, -y, x
+    return S
 
 
 def cross(a: ArrayLike, b: ArrayLike) -> FloatArray:

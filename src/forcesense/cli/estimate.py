@@ -303,7 +303,8 @@ def _learned(args: argparse.Namespace, rec: Recording, robot_name: str, robot: A
     base = None
     if est.target == "tau_ext":
         tau_est = LearnedTorqueEstimator(
-            est, base=model_based_observer(robot) if uses_base else None, on_ood=on_ood)
+            est, base=model_based_observer(robot) if uses_base else None, on_ood=on_ood
+        )
         series = tau_est.run(rec)
         rows = np.flatnonzero(tau_est.history_full(rec.t))
         values, stds = np.asarray(series.tau_ext)[rows], series.std

@@ -143,8 +143,11 @@ class LearnedTorqueEstimator:
                 field="base",
             )
         if base is not None and not (estimator.hybrid or uses_model):
-            raise InputError("base= is for hybrid estimators and for features with tau_model; "
-                             "this estimator uses neither: leave base out", field="base")
+            raise InputError(
+                "base= is for hybrid estimators and for features with tau_model; "
+                "this estimator uses neither: leave base out",
+                field="base",
+            )
         if base is not None:
             if not isinstance(base, TorqueEstimator):
                 raise InputError(f"base must be a TorqueEstimator, got {type(base).__name__}",

@@ -105,7 +105,6 @@ def step_detection_latency(amplitude: float, threshold: float, *, observer_gain:
     return float(-np.log(1 - th / a) / k + (max(int(debounce), 1) - 1) * dt)
 
 
-
 class CollisionDetector:
     """Streaming collision detection with isolation and hooks (module docstring).
 

@@ -166,4 +166,3 @@ class ThresholdFeatures:
                 env[:] = now
         self.t = t
         return env
-
