@@ -23,7 +23,9 @@ epoch as measured (it holds the process's one-time warm-up, about 1 s) + its lat
 (an epoch's cost is its batches, in proportion to the samples) × 21: 20 epochs, the most the
 full run does (early stopping may end it sooner), and one for the first epoch's extra cost
 (measured here: a first epoch of 100,000–1,000,000 samples takes about two later ones). On
-this machine the quick run projected 39 s where a full run measured 50 s (20 epochs).
+this machine the quick run projected 39 s where a full run took 50 s (20 epochs); with its two
+cores busy with other work, 255 s against 550 s: training on 2 threads is only as fast as the
+machine is idle.
 
 Usage::
 

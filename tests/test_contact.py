@@ -420,3 +420,11 @@ def _no_ee(robot):
     clone = object.__new__(type(robot))
     clone.__dict__.update(robot.__dict__, end_effector=None)
     return clone
+
+
+def test_names_moved_out_of_observability_fail_naming_their_new_module():
+    for name, new in (("ContactWrenchEstimate", "contact.solve"), ("solver_setup", "contact.solve"),
+                      ("damping_value", "contact.solve"), ("noise_cov", "contact.noise"),
+                      ("point_mesh_distance", "robot.meshes")):  # fmt: skip
+        with pytest.raises(ImportError, match=new.replace(".", r"\.")):
+            exec(f"from forcesense.sensorless.contact.observability import {name}")

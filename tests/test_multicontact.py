@@ -149,3 +149,10 @@ def test_bad_inputs_raise_clear_errors(panda, localizer):
     no_noise = ContactLocalizer(panda, localizer.sampling)
     with pytest.raises(InputError, match="noise"):
         localize_two_contacts(no_noise, q, tau)
+
+
+def test_the_old_contact_estimate_name_fails_naming_the_new_one():
+    with pytest.raises(ImportError, match="LocalizedContact"):
+        from forcesense.sensorless.contact.multicontact import ContactEstimate
+    with pytest.raises(ImportError, match="LocalizedContact"):
+        from forcesense.sensorless.contact import ContactEstimate  # noqa: F401

@@ -29,7 +29,8 @@ def test_every_name_in_all_exists(name):
     module = importlib.import_module(name)
     public = getattr(module, "__all__", None)
     if public is None:
-        entry_point = name.startswith("forcesense.cli.")  # subcommands: register(), no API
+        # the command line and its demos are applications: register()/main(), no API
+        entry_point = name.split(".")[1:2] in (["cli"], ["demo"])
         assert entry_point or name.rsplit(".", 1)[-1].startswith("_"), (
             f"{name} has no __all__: list its public names"
         )

@@ -44,9 +44,9 @@ MOVED_MODULES: dict[str, str] = {
     "forcesense.io.bag_signals": "forcesense.io.bags.signals",
     "forcesense.io.bag_write": "forcesense.io.bags.write",
     "forcesense.io.bag_scan": "forcesense.io.bags.scan",
-    "forcesense.io.log_mapping": "forcesense.io.logs.mapping",
-    "forcesense.io.log_read": "forcesense.io.logs.read",
-    "forcesense.io.log_align": "forcesense.io.logs.align",
+    "forcesense.io.log_mapping": "forcesense.io.logs",
+    "forcesense.io.log_read": "forcesense.io.logs",
+    "forcesense.io.log_align": "forcesense.io.logs",
 }
 """Old module path → new module path (0.1 → 0.2)."""
 

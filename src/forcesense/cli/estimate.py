@@ -121,9 +121,9 @@ def _load(path: Path, mapping: str | None, robot_name: str | None) -> Recording:
         robot = None if robot_name is None else load_robot(robot_name, load_meshes=False)
         return read_bag(path, mapping, robot=robot)
     if mapping is not None:
-        from forcesense.io import read_log as load_recording
+        from forcesense.io import read_log
 
-        return load_recording(path, mapping, robot=robot_name, metadata={"name": path.stem})
+        return read_log(path, mapping, robot=robot_name, metadata={"name": path.stem})
     if path.is_dir() or path.suffix != ".npz":
         raise InputError(
             f"{path} is not a forcesense recording (.npz): pass --map MAP.toml, a bundled "

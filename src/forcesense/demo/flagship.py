@@ -30,7 +30,7 @@ from forcesense.sensorless.estimation import ExternalTorqueSeries
 from forcesense.sensorless.estimation.filters import LowPass
 from forcesense.sensorless.estimation.inputs import JointTorqueInput, KnownPayload
 from forcesense.sensorless.estimation.observer import MomentumObserver
-from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, samples_of
+from forcesense.sensorless.estimation.samples import samples_of
 from forcesense.sensorless.events import (
     CollisionDetector,
     CollisionEvent,
@@ -163,16 +163,6 @@ def contact_forces(
     return out
 
 
-def _estimates(series: Any) -> list[ExternalTorqueEstimate]:
-    std = series.std
-    return [
-        ExternalTorqueEstimate(float(series.t[k]), series.tau_ext[k],
-                               None if std is None else std[k], bool(series.gap[k]),
-                               bool(series.valid[k]))
-        for k in range(len(series.t))
-    ]  # fmt: skip
-
-
 def detect(result: dict[str, Any]) -> dict[str, Any]:
     """Calibrate thresholds on the free run, then detect, isolate and classify the flagship.
 
@@ -181,8 +171,7 @@ def detect(result: dict[str, Any]) -> dict[str, Any]:
     """
     robot, rec = result["robot"], result["rec"]
     free_est = estimate(robot, JointTorqueInput(robot, torque_noise=0.05), result["free"])
-    thresholds = calibrate_thresholds(_estimates(free_est), list(samples_of(result["free"])),
-                                      robot, kind="dynamic")  # fmt: skip
+    thresholds = calibrate_thresholds(free_est, result["free"], robot, kind="dynamic")
     detected: list[CollisionEvent] = []
     released: dict[int, CollisionEvent] = {}
 
@@ -196,7 +185,9 @@ def detect(result: dict[str, Any]) -> dict[str, Any]:
     classifier = ContactClassifier()
     decisions: dict[int, Any] = {}
     state = None
-    for est, sample in zip(_estimates(result["est_tau"]), samples_of(rec), strict=True):
+    series = result["est_tau"]
+    for k, sample in enumerate(samples_of(rec)):
+        est = series.estimate(k)
         state = detector.update(est, sample)
         c = classifier.update(est, state)
         if c.label != "undecided" and c.event not in decisions:

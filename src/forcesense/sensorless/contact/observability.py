@@ -1,4 +1,4 @@
-"""What a contact on one link can reveal: singular values, blind directions, damping, surfaces.
+"""What a contact on one link can reveal: singular values, blind directions, the criteria.
 
 A wrench W = [f; m] (world axes, moment about the contact point) on a link shows in the joints
 only through τ_ext = J_cᵀ·W. With the estimated components selected by a mask (``J`` = the

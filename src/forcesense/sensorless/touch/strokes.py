@@ -30,8 +30,6 @@ __all__ = ["Stroke", "StrokeRecorder", "SurfaceStroke"]
 
 # names that moved to other modules in 0.2.0
 _MOVED = {
-    "closest_points_on_mesh": "forcesense.robot.meshes.closest_points_on_mesh",
-    "outward_normal": "forcesense.robot.meshes.outward_normal",
     "sample_from_localization": "forcesense.sensorless.touch.samples.sample_from_localization",
 }
 
