@@ -158,3 +158,13 @@ def test_bad_inputs_raise_clear_errors():
         check_transform(bad)
     with pytest.raises(InputError, match="frame"):
         Wrench(np.zeros(3), np.zeros(3), "")
+
+
+def test_cross_matches_numpy_over_batches():
+    from forcesense.spatial import cross
+
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(4, 5, 3)), rng.normal(size=(5, 3))
+    np.testing.assert_allclose(cross(a, b), np.cross(a, b), rtol=0, atol=1e-14)
+    with pytest.raises(ShapeError):
+        cross(np.zeros((2, 4)), np.zeros(3))

@@ -74,6 +74,22 @@ def as_float_array(
     return arr
 
 
+def as_points(value: ArrayLike | None, name: str) -> FloatArray | None:
+    """``value`` as (N ≥ 1, 3) points [m] (one (3,) point becomes (1, 3)); None stays None.
+
+    Raises:
+        ShapeError: not (3,) or (N, 3) with N ≥ 1. NonFiniteError: NaN or Inf.
+    """
+    if value is None:
+        return None
+    P = as_float_array(value, name, ndim=(1, 2))
+    if P.ndim == 1:
+        P = P.reshape(1, -1)
+    if P.shape[1] != 3 or len(P) == 0:
+        raise ShapeError(f"{name} must have shape (N ≥ 1, 3) [m], got {P.shape}", field=name)
+    return P
+
+
 def readonly(value: ArrayLike, *, copy: bool = False) -> np.ndarray:
     """``value`` as an array that cannot be written (copied first with ``copy``).
 

@@ -22,8 +22,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from forcesense._atomic import atomic_write_bytes
-from forcesense._validate import FloatArray, as_float_array
-from forcesense.errors import InputError, MissingDependencyError, ShapeError
+from forcesense._validate import FloatArray, as_points
+from forcesense.errors import InputError, MissingDependencyError
 from forcesense.robot.meshes import outward_normal
 from forcesense.sensorless.touch import Stroke
 
@@ -42,17 +42,6 @@ def _matplotlib() -> Any:
     except ImportError:  # pragma: no cover - exercised without the extra
         raise MissingDependencyError("matplotlib", "viz") from None
     return Figure, FigureCanvasAgg, Poly3DCollection
-
-
-def _points(value: ArrayLike | None, name: str) -> FloatArray | None:
-    if value is None:
-        return None
-    P = as_float_array(value, name, ndim=(1, 2))
-    if P.ndim == 1:
-        P = P.reshape(1, -1)
-    if P.shape[1] != 3 or len(P) == 0:
-        raise ShapeError(f"{name} must have shape (N ≥ 1, 3) [m], got {P.shape}", field=name)
-    return P
 
 
 def write_touch_png(
@@ -103,8 +92,8 @@ def write_touch_png(
     if title is not None and not isinstance(title, str):
         raise InputError(f"title must be a string, got {title!r}", field="title")
     mesh = meshes[link]
-    truth = _points(true_points, "true_points")
-    est = _points(estimated_points, "estimated_points")
+    truth = as_points(true_points, "true_points")
+    est = as_points(estimated_points, "estimated_points")
     line: FloatArray | None
     if isinstance(stroke, Stroke):
         if stroke.link != link:
@@ -112,7 +101,7 @@ def write_touch_png(
                              field="stroke")  # fmt: skip
         line = np.asarray(stroke.path, dtype=float)
     else:
-        line = _points(stroke, "stroke")
+        line = as_points(stroke, "stroke")
     Figure, FigureCanvasAgg, Poly3DCollection = _matplotlib()
 
     cm = 100.0

@@ -33,7 +33,7 @@ from types import MappingProxyType
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcesense._validate import FloatArray, as_float_array, same_length
+from forcesense._validate import FloatArray, as_float_array, as_points, same_length
 from forcesense.errors import InputError, ShapeError
 from forcesense.robot.meshes import LinkMesh, outward_normal
 from forcesense.robot.model import RobotModel
@@ -43,7 +43,6 @@ from forcesense.viz.rerun_io import RrdWriter as _Writer
 from forcesense.viz.rerun_io import load_rerun as _rerun
 from forcesense.viz.rerun_io import rrd_stream as _rrd_stream
 from forcesense.viz.rerun_io import vertex_normals as _vertex_normals
-from forcesense.viz.touch import _points
 
 __all__ = ["TOUCH_ENTITY_PATHS", "write_touch_rrd"]
 
@@ -83,8 +82,8 @@ def _stroke_path(stroke: Stroke | ArrayLike | None, link: str) -> FloatArray | N
         if stroke.link != link:
             raise InputError(f"the stroke was drawn on {stroke.link!r}, not on {link!r}",
                              field="stroke")  # fmt: skip
-        return _points(stroke.path, "stroke")
-    return _points(stroke, "stroke")
+        return as_points(stroke.path, "stroke")
+    return as_points(stroke, "stroke")
 
 
 def _buttons(
@@ -177,8 +176,8 @@ def write_touch_rrd(
         raise InputError(f"title must be a string, got {title!r}", field="title")
     mesh = meshes[link]
     T = _times(t)
-    truth = _points(true_points, "true_points")
-    est = _points(estimated_points, "estimated_points")
+    truth = as_points(true_points, "true_points")
+    est = as_points(estimated_points, "estimated_points")
     if T is not None:
         if truth is None and est is None:
             raise InputError("t was given without true_points or estimated_points", field="t")
