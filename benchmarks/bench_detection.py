@@ -50,10 +50,11 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
 
+from forcesense.recording import Recording
 from forcesense.robot import load_robot
 from forcesense.sensorless import JointTorqueInput, MomentumObserver
 from forcesense.sensorless.contact.localization import ContactLocalizer, SurfaceSampling
-from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, samples_of
+from forcesense.sensorless.estimation.samples import ExternalTorqueSeries, samples_of
 from forcesense.sensorless.events import FEATURES, CollisionDetector, calibrate_thresholds
 from forcesense.sensorless.events.intent import ContactClassifier
 from forcesense.sim import JointController, JointReference, ModelMismatch, SensorSuite, simulate
@@ -83,18 +84,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def make_estimator(robot: Any, gain: float = K_O) -> tuple[str, Callable[[Any], tuple[list, list]]]:
-    """Return (description, recording -> (estimates, samples)) of the momentum observer."""
+def make_estimator(
+    robot: Any, gain: float = K_O
+) -> tuple[str, Callable[[Any], ExternalTorqueSeries]]:
+    """Return (description, recording -> its ExternalTorqueSeries) of the momentum observer."""
     obs = MomentumObserver(robot, JointTorqueInput(robot, torque_noise=0.05), gain=gain)
-
-    def run(rec: Any) -> tuple[list, list]:
-        s = obs.run(rec)
-        rows = zip(s.t, s.tau_ext, s.gap, s.valid, strict=True)
-        est = [ExternalTorqueEstimate(float(t), x, None, bool(g), bool(v))
-               for t, x, g, v in rows]  # fmt: skip
-        return est, list(samples_of(rec))
-
-    return f"momentum observer (forcesense.sensorless), K = {gain:g} /s", run
+    return f"momentum observer (forcesense.sensorless), K = {gain:g} /s", obs.run
 
 
 class Setup:
@@ -112,30 +107,38 @@ class Setup:
         self.controller = JointController(robot, mode="inverse_dynamics")
         self.observer, self.estimate = make_estimator(robot, gain)
 
-    def run(self, duration: float, reference: Any, contacts: Any = (), seed: int = 0) -> Any:
-        """Simulate; return (recording, estimates, samples)."""
+    def run(
+        self, duration: float, reference: Any, contacts: Any = (), seed: int = 0
+    ) -> tuple[Recording, ExternalTorqueSeries]:
+        """Simulate; return (recording, its ExternalTorqueSeries)."""
         rec = simulate(self.robot, duration=duration, reference=reference, sensors=self.sensors,
                        mismatch=self.mismatch, controller=self.controller, contacts=contacts,
                        seed=seed)  # fmt: skip
-        return rec, *self.estimate(rec)
+        return rec, self.estimate(rec)
 
     def calibration(self, duration: float, poses: int, seed: int) -> tuple[list, list]:
-        """Free motion, then holds at random poses (2 s each), joined in time."""
-        runs = [self.free(duration, seed)[1:]]
+        """Free motion, then holds at random poses (2 s each), joined in time.
+
+        Returns:
+            (estimates, samples): per-sample lists, each run shifted to start 1 s after the
+            previous one ended.
+        """
+        runs = [self.free(duration, seed)]
         rng = np.random.default_rng(seed)
         for k in range(poses):
             q0 = home(self.robot) + rng.uniform(-0.3, 0.3, self.robot.nv)
-            runs.append(self.run(2.0, JointReference.hold(q0), seed=seed + k + 1)[1:])
+            runs.append(self.run(2.0, JointReference.hold(q0), seed=seed + k + 1))
         est: list = []
         smp: list = []
-        for e, s in runs:
+        for rec, series in runs:
             off = 0.0 if not est else est[-1].t + 1.0
-            est += [replace(x, t=x.t + off) for x in e]
-            smp += [replace(x, t=x.t + off) for x in s]
+            rows = (series.estimate(k) for k in range(len(series)))
+            est += [replace(x, t=x.t + off) for x in rows]
+            smp += [replace(x, t=x.t + off) for x in samples_of(rec)]
         return est, smp
 
-    def free(self, duration: float, seed: int) -> Any:
-        """Smooth random motion up to ~1 rad/s; (recording, estimates, samples)."""
+    def free(self, duration: float, seed: int) -> tuple[Recording, ExternalTorqueSeries]:
+        """Smooth random motion up to ~1 rad/s; (recording, its ExternalTorqueSeries)."""
         ref = JointReference.random_smooth(self.robot, seed=seed, velocity_fraction=0.4)
         return self.run(duration, ref, seed=seed)
 
@@ -145,10 +148,10 @@ def false_alarms(setup: Setup, detectors: dict, total: float, seed: int) -> dict
     done, k, vmax = 0.0, 0, 0.0
     while done < total - 1e-9:
         dur = min(60.0, total - done)
-        rec, est, smp = setup.free(dur, seed=seed + 1000 + k)
+        rec, est = setup.free(dur, seed=seed + 1000 + k)
         vmax = max(vmax, float(np.abs(rec.dq).max()))
         for name, det in detectors.items():
-            log = det.run(est, smp)
+            log = det.run(est, rec)
             out[name]["events"] += len(log.events)
             out[name]["max_level"] = max(out[name]["max_level"], float(log.level.max()))
         done, k = done + dur, k + 1
@@ -169,11 +172,12 @@ def _impact_runs(setup: Setup, n: int, rng: np.random.Generator) -> list:
             contacts.append(ScriptedForce(link, p, into_surface(nrm, 20.0, rng), Tap(t0, 0.05),
                                           contact_id=f"impact{i}"))  # fmt: skip
             truth.append((t0, link))
-        rec, est, smp = setup.run(1.5 + 2.0 * len(truth), JointReference.hold(q0), contacts,
-                                  seed=trial)  # fmt: skip
-        peaks = [float(np.abs(rec.tau_ext[int(t0 * 1000) : int(t0 * 1000) + 80]).max())
+        rec, est = setup.run(1.5 + 2.0 * len(truth), JointReference.hold(q0), contacts,
+                             seed=trial)  # fmt: skip
+        tau_true = np.asarray(rec.tau_ext)  # the simulation records the true τ_ext
+        peaks = [float(np.abs(tau_true[int(t0 * 1000) : int(t0 * 1000) + 80]).max())
                  for t0, _ in truth]  # fmt: skip
-        runs.append((est, smp, [(*x, pk) for x, pk in zip(truth, peaks, strict=True)]))
+        runs.append((rec, est, [(*x, pk) for x, pk in zip(truth, peaks, strict=True)]))
     return runs
 
 
@@ -187,8 +191,8 @@ def impacts(setup: Setup, detectors: dict, n: int, rng: np.random.Generator) -> 
     out = {}
     for name, det in detectors.items():
         delays, iso, strong = [], [], []
-        for est, smp, truth in runs:
-            log = det.run(est, smp)
+        for rec, est, truth in runs:
+            log = det.run(est, rec)
             for t0, link, peak in truth:
                 strong.append(peak >= STRONG)
                 ev = [e for e in log.events if t0 - 0.01 <= e.detected_at < t0 + 0.2]
@@ -232,7 +236,8 @@ def _guidance(t0: float, rng: np.random.Generator) -> Callable[[float], np.ndarr
 
 
 def classification(setup: Setup, detectors: dict, n: int, rng: np.random.Generator) -> dict:
-    robot, runs = setup.robot, []
+    robot = setup.robot
+    runs: list[tuple[Recording, ExternalTorqueSeries, list]] = []  # (recording, τ̂, truth)
     kinds = ["accidental", "push", "guidance", "accidental"]
     for trial in range((n + 3) // 4):
         q0 = home(robot) + rng.uniform(-0.3, 0.3, robot.nv)
@@ -253,16 +258,17 @@ def classification(setup: Setup, detectors: dict, n: int, rng: np.random.Generat
             contacts.append(ScriptedForce(link, p, f, prof, contact_id=f"c{i}"))
             truth.append((t0, t0 + dur, "accidental" if kind == "accidental" else "intentional"))
             t0 += dur + 1.5
-        runs.append((*setup.run(t0, JointReference.hold(q0), contacts, seed=100 + trial)[1:],
+        runs.append((*setup.run(t0, JointReference.hold(q0), contacts, seed=100 + trial),
                      truth))  # fmt: skip
     out = {}
     for name, det in detectors.items():
         right: list[bool] = []
         lat: dict[str, list[float]] = {"accidental": [], "intentional": []}
-        for est, smp, truth in runs:
+        for rec, est, truth in runs:
             det.reset()
             clf = ContactClassifier()
-            res = [clf.update(e, det.update(e, s)) for e, s in zip(est, smp, strict=True)]
+            steps = ((est.estimate(k), s) for k, s in enumerate(samples_of(rec)))
+            res = [clf.update(e, det.update(e, s)) for e, s in steps]
             for t0, t1, label in truth:
                 window = res[int(t0 * 1000) : int((t1 + 0.5) * 1000)]
                 got = [c for c in window if c.decided_at is not None

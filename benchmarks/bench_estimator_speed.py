@@ -57,7 +57,7 @@ from forcesense.sensorless.contact.wrench import ContactWrenchEstimator
 from forcesense.sensorless.estimation.inputs import JointTorqueInput
 from forcesense.sensorless.estimation.observer import MomentumObserver
 from forcesense.sensorless.estimation.residual import InverseDynamicsResidual
-from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, samples_of
+from forcesense.sensorless.estimation.samples import samples_of
 from forcesense.sensorless.events import CollisionDetector, calibrate_thresholds
 from forcesense.sensorless.events.monitor import ContactMonitor
 from forcesense.sim import JointReference, SensorSuite, simulate
@@ -276,9 +276,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
     half = rec.slice(0, n // 2)
     cal_est = MomentumObserver(robot, inputs, gain=GAIN).run(half)
-    cal = [ExternalTorqueEstimate(float(t), x) for t, x in zip(cal_est.t, cal_est.tau_ext,
-                                                                strict=True)]  # fmt: skip
-    thresholds = calibrate_thresholds(cal, list(samples_of(half)), robot)
+    thresholds = calibrate_thresholds(cal_est, half, robot)
     flange = "panda_link8"
     monitor = ContactMonitor(
         MomentumObserver(robot, inputs, gain=GAIN),

@@ -372,3 +372,15 @@ def test_bench_identification_quick():
     assert 0 < out["rmse_to_floor"]["max"] < 3
     assert out["baseline_datasheet"]["rmse_to_floor_max"] > out["rmse_to_floor"]["max"]
     assert isinstance(out["pass"]["gains"], bool)
+    # at the targets (3 seeded trials): measured gain error 0.34 % max (≤ 1 %), friction
+    # 1.07 % max (≤ 5 %), held-out RMSE 1.02× the noise floor max (≤ 1.5×); the datasheet
+    # gains without friction are 157× the floor, identified gains without friction 1150×
+    assert out["pass"] == {"gains": True, "friction": True, "heldout": True}
+    assert out["gain_err_pct"]["max"] < 1.0
+    assert out["friction_err_pct"]["max"] < 3.0
+    assert 0.95 < out["rmse_to_floor"]["max"] < 1.1
+    assert out["baseline_datasheet"]["rmse_to_floor_max"] > 50.0
+    assert out["baseline_no_friction"]["rmse_to_floor_max"] > 100.0
+    # the reported gain std is of the right size: the median errors are 0.1-0.9× it per joint
+    ratio = np.array(out["gain_err_pct"]["median"]) / out["gain_err_pct"]["reported_std_median"]
+    assert np.all(ratio < 5.0)

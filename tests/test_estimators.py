@@ -323,3 +323,20 @@ def test_benchmark_quick():
     assert rate["observer"] > 1000 and rate["baseline"] > 100
     assert out["rms_error_vs_truth_Nm"]["observer"] < 1.0
     assert json.dumps(out)
+    # accuracy (seeded, 1 s of the twin): measured τ_ext RMS error 0.472 N·m (observer), 0.488
+    # (the straightforward baseline), both at the q̇-noise floor; the baseline's estimate
+    # differs from ours by 0.150 N·m at most. A frame, sign or gain bug is far off these.
+    err, agree = out["rms_error_vs_truth_Nm"], out["max_abs_diff_to_ours_Nm"]
+    assert 0.4 < err["observer"] < 0.55
+    assert err["baseline"] == pytest.approx(err["observer"], rel=0.1)
+    assert 0.05 < agree["baseline"] < 0.3
+    if out["peer"] is not None:  # iDynTree (the bench extra): measured 0.488 and 0.150 N·m
+        assert err["peer_idyntree"] == pytest.approx(err["baseline"], rel=0.05)
+        assert agree["peer_idyntree"] < 0.3
+    assert out["thresholds_use_model_terms"] is True
+    # timing, loose: measured observer 17 µs per update (target 15 µs is for the whole chain,
+    # which takes 67-69 µs here), 1.8-1.9× faster than the baseline observer in the same run;
+    # replay 70,000 samples/s (target 100,000)
+    assert us["observer"] < 150 and us["monitor"] < 600
+    assert out["speedup_vs_baseline"] > 1.0
+    assert rate["observer"] > 10_000

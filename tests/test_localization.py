@@ -379,6 +379,36 @@ def test_localization_benchmark_quick():
         assert 0.0 <= r["correct_link"] <= 1.0 and r["median_cm"] >= 0.0
         assert r["cold_start_ms"]["median"] > 0.0 and r["baseline_ms"]["median"] > 0.0
     assert out["base_ft"]["correct_link"] >= 0.9
+    # near today's figures (seed 1, 1 cm sampling: 10,524 samples over 9 links; a sampling step
+    # read in the wrong unit changes this count by orders of magnitude)
+    assert 10_000 < out["samples"] < 11_000
+    # joint torques only (links 5-7, 3 contacts each): median 0.78 cm, p90 3.5 cm, 8 of 9 on the
+    # right link, 2 of 9 flagged ambiguous (the wrong one among them); the brute-force baseline
+    # in the same run: median 1.5 cm, p90 11.7 cm, 6 of 9 (0 of 3 on link 7)
+    r = out["torques"]
+    assert r["median_cm"] < 1.5 and r["p90_cm"] < 6.0
+    assert r["correct_link"] > 0.75 and r["ambiguous"] < 0.4
+    assert r["correct_link_confident"] > 0.85
+    assert r["median_cm"] < 0.8 * r["baseline_median_cm"]  # 0.53× today
+    assert r["p90_cm"] < 0.5 * r["baseline_p90_cm"]  # 0.30× today
+    assert r["correct_link"] >= r["baseline_correct_link"] + 0.1  # 0.89 vs 0.67 today
+    # with the base F/T wrench (links 2-7, 18 contacts): median 0.18 cm, p90 0.49 cm, 18 of 18
+    # on the right link, none ambiguous: the accuracy targets (≤ 1 cm, ≤ 3 cm, ≥ 98 %) met;
+    # the baseline: median 4.8 cm, p90 14.5 cm, 17 of 18
+    r = out["base_ft"]
+    assert r["median_cm"] < 0.35 and r["p90_cm"] < 1.0
+    assert r["correct_link"] > 0.94 and r["ambiguous"] < 0.1
+    assert r["correct_link_confident"] > 0.94
+    assert r["median_cm"] < 0.1 * r["baseline_median_cm"]  # 0.04× today
+    assert r["p90_cm"] < 0.1 * r["baseline_p90_cm"]  # 0.03× today
+    assert out["pass"]["base_ft"]["median"] and out["pass"]["base_ft"]["p90"]
+    assert out["pass"]["base_ft"]["correct_link"]
+    # timing, loose (shared 2-core machines): a cold-start localize() over all 9 links took
+    # 11-21 ms median today (target 20 ms); over 2 links 0.4× that, timed beside it
+    for key in ("torques", "base_ft"):
+        t = out[key]
+        assert t["cold_start_ms"]["median"] < 100.0
+        assert t["two_links_ms"]["median"] < t["cold_start_ms"]["median"]
 
 
 def test_a_torque_no_single_contact_explains_is_a_poor_fit(panda, sampling, hulls):

@@ -349,6 +349,26 @@ def test_benchmark_quick():
         "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
         "wrist_1_joint", "wrist_2_joint", "wrist_3_joint",
     }  # fmt: skip
+    # Quick (the tests/data subsets: 262 test samples, 134 in contact). Measured: forcesense
+    # tared 7.04 N RMS against the F/T sensor (error vector), the UR's own log_tcp_force
+    # 8.48 N; as they come 10.03 N (the nominal model's static offset); the identified model
+    # 7.06 N; in contact 9.82 N. A sign or frame bug in the Jacobian, the gains or the
+    # sensor's alignment is far off these.
+    assert out["contact_samples"] == 134 and out["samples"] == 262
+    ours, ur = rows["forcesense (tared)"]["vector"], rows["UR log_tcp_force (tared)"]["vector"]
+    assert 6.0 < ours < 8.0 and ours < ur
+    assert 8.0 < ur < 9.0  # the UR's own estimate, independent of forcesense
+    assert 9.0 < rows["forcesense (as estimated)"]["vector"] < 11.0
+    assert 6.0 < rows["forcesense, identified model (tared)"]["vector"] < 8.0
+    assert 8.5 < out["rmse"]["contact"]["forcesense (tared)"]["vector"] < 11.0
+    # identified gains: shoulder lift 11.70 N·m/A, elbow 9.16 (the others take the controller's
+    # ratio, 10.2-10.7); the sensor sits 6.3° off its nominal mounting, pushed along the
+    # flange's +z (0.999)
+    gains = out["gains"]
+    assert 11.0 < gains[1] < 12.5 and 8.5 < gains[2] < 10.0
+    assert all(9.5 < g < 11.5 for g in (gains[0], *gains[3:]))
+    assert frame["tilt_from_nominal_deg"] < 10.0
+    assert frame["push_in_flange"][2] > 0.99
 
 
 def test_mapping_toml_file_is_valid_toml():

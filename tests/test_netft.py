@@ -556,3 +556,17 @@ def test_benchmark_quick_mode():
     for run in out["runs"].values():
         assert run["received"] > 0 and run["cpu_us_per_sample"] > 0
     assert isinstance(out["faults_match"], bool) and out["ratio_client_to_baseline"] > 0
+    # at the targets: no record lost without faults (3500 of 3500 each) and the client's counts
+    # equal the box's under 1 % loss and reordering (seeded: 81 lost, 43 out of order today)
+    assert out["no_loss"] is True and out["faults_match"] is True
+    faults = out["runs"]["faults"]
+    assert 0.005 * 3500 < faults["lost"] < 0.05 * 3500
+    assert 0.005 * 3500 < faults["out_of_order"] < 0.03 * 3500 and faults["duplicates"] == 0
+    # the received rate: measured 7033-7136 Hz for 7000 (the 1 % target is not bound: the
+    # box's pacing on a loaded machine misses it now and then)
+    for name in ("baseline", "client", "batch"):
+        assert 0.8 * 7000 < out["runs"][name]["rate_hz"] < 1.2 * 7000
+    # CPU per record (thread time, so little affected by other load): measured 8.2-8.7 µs
+    # for the bare recv loop, the client 1.5-1.6× that, batches 1.3-1.4×
+    assert out["runs"]["client"]["cpu_us_per_sample"] < 150
+    assert out["ratio_client_to_baseline"] < 5 and out["ratio_batch_to_baseline"] < 5

@@ -146,3 +146,21 @@ def test_bench_real_drive_quick():
     assert len(test["rmse"]) == 6 and len(test["baseline_m_target"]) == 6
     assert len(out["panda"]["residual_no_friction"]) == 7
     assert out["seconds"] < 30
+    # The quick figures (tests/data subsets) are deterministic; bounded near today's values so
+    # that a sign, unit or frame bug in the identification or the dynamics breaks them.
+    # UR5: only the shoulder lift and the elbow are identified, at 11.99 and 8.45 N·m/A (the
+    # UR5's are 10-12); their held-out RMSE 3.05 and 2.15 N·m against the model torque, where
+    # predicting zero gives 54.8 and 14.6 and gains without friction 27.3 and 10.7.
+    ur5 = out["ur5"]
+    assert ur5["identified"] == [False, True, True, False, False, False]
+    assert 11.0 < ur5["gains"][1] < 13.0 and 7.5 < ur5["gains"][2] < 9.5
+    assert ur5["gains_std"][1] < 0.2 and ur5["gains_std"][2] < 0.3  # 0.046, 0.085
+    rmse, zero = test["rmse"], test["baseline_zero"]
+    assert 2.5 < rmse[1] < 3.6 and 1.8 < rmse[2] < 2.6
+    assert rmse[1] < 0.1 * zero[1] and rmse[2] < 0.25 * zero[2]  # 0.056, 0.147 today
+    for j in (1, 2):
+        assert rmse[j] < 0.5 * test["baseline_no_friction"][j]
+    # Panda: the nominal model explains the measured torque on every joint, residual / RMS of
+    # τ 0.19-0.92 (mean 0.45); a sign bug in gravity or a frame bug exceeds 1
+    rel = np.array(out["panda"]["residual_no_friction"]) / out["panda"]["measured_torque_rms"]
+    assert rel.max() < 1.0 and rel.mean() < 0.55

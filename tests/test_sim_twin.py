@@ -371,3 +371,11 @@ def test_benchmark_quick_runs():
     nums = [v for v in out.values() if isinstance(v, float)]
     assert nums and all(math.isfinite(v) and v > 0 for v in nums)
     assert out["real_time_factor"] > 1.0
+    assert out["steps"] == 1000 and out["simulated_s"] == 1.0
+    # the PD + gravity controller tracks the reference (seed 0): measured 0.067 rad at most; a
+    # sign bug in gravity or the controller, or a wrong time step, is far off
+    assert 0.03 < out["max_tracking_error_rad"] < 0.12
+    # timing, loose (shared 2-core machines): measured real-time factor 22-24 (target 20),
+    # 9.5-10× the wall time of a bare mj_step loop on the same twin in the same run
+    assert out["real_time_factor"] > 5.0
+    assert out["overhead_ratio"] < 40.0

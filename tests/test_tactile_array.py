@@ -485,3 +485,13 @@ def test_benchmark_quick():
         assert 1.0 <= f["mean_contacts"] <= 3.0
         assert f["agreement"]["cop_max_abs_m"] < 1e-9
         assert f["agreement"]["force_max_rel"] < 1e-9
+        assert f["agreement"]["wrench_max_abs"] < 1e-9  # 1.8e-15 and 8.9e-16 today
+        assert f["max_contacts"] == 3
+        # timing, loose (shared 2-core machines): measured median 94-101 µs (16×16, target
+        # 50 µs) and 107-114 µs (32×32, target 200 µs), 3.0-3.3× faster than the per-contact
+        # scipy baseline in the same run
+        assert f["median_us"] < 1000 and f["speedup"] > 1.5
+    # the seeded frames hold 1-3 contacts, segmented into 2.06 (16×16) and 1.92 (32×32) per
+    # frame on average today: a segmentation bug (merging or splitting blobs) moves these
+    assert out["frames"]["16x16"]["mean_contacts"] == pytest.approx(2.0625, abs=0.1)
+    assert out["frames"]["32x32"]["mean_contacts"] == pytest.approx(1.921875, abs=0.1)

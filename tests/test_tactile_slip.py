@@ -167,3 +167,21 @@ def test_the_simulation_benchmark_runs_in_quick_mode():
         assert 0 <= s["accuracy"] <= 1 and 0 <= s["frame_accuracy"] <= 1
         assert s["slip_trials_right"] + s["stable_trials_right"] == round(6 * s["accuracy"])
     assert set(out["pass"]) == {"cop_tenth_pitch", "slip_accuracy_96", "latency_20ms"}
+    # at the targets (6 seeded trials): measured centre-of-pressure error 0.024 pitch median,
+    # 0.057 p95 (≤ 0.1 pitch; the baseline 0.26), all 6 trials right (≥ 96 %; the baseline 3 of
+    # 6: it misses every slip), slip detected 7 ms after onset (≤ 20 ms; the baseline 58 ms),
+    # friction coefficient within 0.23 %; incipient slip warned in the 3 slip trials 121 ms
+    # ahead, never in the stable ones
+    assert out["pass"] == {"cop_tenth_pitch": True, "slip_accuracy_96": True,
+                           "latency_20ms": True}  # fmt: skip
+    cop, base = out["cop_error_pitch"], out["cop_error_pitch_baseline"]
+    assert cop["p95"] < 0.1 and cop["median"] < 0.05 and cop["within_tenth"] == 1.0
+    assert cop["median"] < 0.25 * base["median"]  # 0.092 today
+    det = out["slip"]["detector"]
+    assert det["accuracy"] == 1.0 and det["frame_accuracy"] > 0.98  # 0.996
+    assert det["latency"]["max_ms"] < 15.0
+    assert out["slip"]["baseline"]["latency"]["median_ms"] > 2 * det["latency"]["median_ms"]
+    inc = out["incipient_known_mu"]
+    assert inc["slip_trials_warned"] == 3 and inc["stable_trials_warned"] == 0
+    assert 50.0 < inc["lead_ms_median"] < 250.0
+    assert out["friction_relative_error"]["max"] < 0.01
