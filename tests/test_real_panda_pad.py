@@ -148,6 +148,45 @@ def test_quick_json(out):
         } <= set(f["methods"])
         for s in f["methods"].values():
             assert 0 <= s["median_mm"] <= s["p90_mm"] <= s["max_mm"]
+    # near today's figures (the data are fixed: no randomness): pressing rows, the force of the
+    # press (into the pad: −z in pad axes, about 3 N on the ATI), the tare bias (τ_ext near zero
+    # at rest) and the τ-space fit's relative residual (2-4 %)
+    pos1, pos2 = out["files"]
+    assert (pos1["pressing"], pos2["pressing"]) == (23, 28)
+    assert -3.5 < pos1["ati_force_median_N"][2] < -2.5  # -3.07 today
+    assert -3.5 < pos2["ati_force_median_N"][2] < -2.5  # -3.03 today
+    assert -3.5 < pos1["tau_force_median_N"][2] < -2.5  # -2.94 today
+    assert -5.0 < pos2["tau_force_median_N"][2] < -3.8  # -4.34 today: τ_ext reads too much
+    for f in out["files"]:
+        assert max(abs(b) for b in f["tare_bias_Nm"]) < 0.02  # 0.008 N·m today
+        assert np.linalg.norm(np.subtract(f["reference_median_m"], out["pad_centre_m"])) < 0.01
+    assert 0.01 < pos1["gn_residual_median"] < 0.035  # 0.023 today
+    assert 0.025 < pos2["gn_residual_median"] < 0.06  # 0.041 today
+    # errors [mm], median / p90, today: data_pos_1 and data_pos_2 (±30 % here)
+    today = {
+        "plane ∩ line of action": ((29.9, 45.5), (216.0, 255.2)),
+        "τ-space fit (Gauss–Newton)": ((11.2, 41.8), (55.5, 65.5)),
+        "plane ∩ line of action, tared": ((28.3, 46.3), (218.7, 258.2)),
+        "τ-space fit, tared": ((11.8, 42.5), (55.6, 65.5)),
+        "baseline: pad centre": ((4.55, 6.40), (5.62, 7.68)),
+        "baseline: least-squares point, no plane (3-D)": ((30.1, 48.9), (211.5, 246.3)),
+        "dataset's panda_x/y (learned correction)": ((10.3, 21.9), (44.5, 50.5)),
+    }
+    for method, per_file in today.items():
+        for f, (median, p90) in zip(out["files"], per_file, strict=True):
+            got = f["methods"][method]
+            assert got["median_mm"] == pytest.approx(median, rel=0.3), (f["file"], method)
+            assert got["p90_mm"] == pytest.approx(p90, rel=0.3), (f["file"], method)
+    for f in out["files"]:
+        m = {k: v["median_mm"] for k, v in f["methods"].items()}
+        # the τ-space fit beats the plane intersection and the 3-D least-squares baseline
+        # (0.37× / 0.26× its median today); the pad-centre baseline beats every τ_ext method
+        # (both presses are near the centre: the documented finding, not a target)
+        gn = m["τ-space fit (Gauss–Newton)"]
+        assert gn < 0.6 * m["plane ∩ line of action"]
+        assert gn < 0.6 * m["baseline: least-squares point, no plane (3-D)"]
+        assert m["baseline: pad centre"] < 0.7 * gn  # 0.41× / 0.10× today
+    assert out["seconds"] < 10.0  # 0.4-0.7 s today, loose (shared 2-core machines)
 
 
 def test_main_prints_table(capsys):

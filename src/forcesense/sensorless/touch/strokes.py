@@ -269,8 +269,12 @@ class Stroke:
         hm = float(h.mean())
         uv = np.stack([radius * th, h - hm], axis=1)
         return SurfaceStroke(
-            readonly(uv), "cylinder", readonly(a0 + hm * ev), readonly(np.stack([eu, ev, n])),
-            radius, self.link,
+            readonly(uv),
+            "cylinder",
+            readonly(a0 + hm * ev),
+            readonly(np.stack([eu, ev, n])),
+            radius,
+            self.link,
         )
 
 
