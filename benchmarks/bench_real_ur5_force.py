@@ -6,10 +6,13 @@ to joint torque, friction) is identified on the free-space movements No1 and No4
 ``Movement_No10_Standstill_ForceSensor_Fx``: the arm stands still while a hand pushes on the
 tool, and a 6-axis F/T sensor at the tool logs on its own clock (about 208 Hz).
 
-forcesense's estimate (model-based, sensorless): τ_ext = k·i − τ_f(q̇) − RNEA(q, q̇, q̈) with
-the identified drive and the bundled URDF (signals through the identification's 10 Hz
-zero-phase filter, so an offline estimate; the unfiltered variant is reported too), then the
-three TCP force components by weighted least squares τ_ext ≈ J_vᵀ·f over all six joints, the
+forcesense's estimate (model-based, sensorless): τ_ext = RNEA(q, q̇, q̈) − (k·i − τ_f(q̇)), the
+momentum observer's convention (``docs/conventions.md``: the torque of the wrench the
+environment applies to the robot), with the identified drive and the bundled URDF (signals
+through the identification's 10 Hz zero-phase filter, so an offline estimate; the unfiltered
+variant is reported too), then the
+three TCP force components (the force the environment applies) by weighted least squares
+τ_ext ≈ J_vᵀ·f over all six joints, the
 contact moment at the flange (``tool0``) taken as zero: a push on the tool along the sensor's
 axis (with up to 66 N of force the sensor's own moments stay below 0.25 N·m, so the force's
 line passes within 4 mm of its origin). Each joint is weighted by the inverse of its torque
@@ -39,40 +42,49 @@ the fit above (11.58 N·m/A, ``identify_drive``'s default scale reference). Abla
 only): the controller's ratios as the priors and the scale (shoulder pan and wrist 3, with too
 few standstill samples, then take the other joints' median, 10.69 N·m/A).
 
-Ground truth: the F/T sensor. Its clock is put on the controller's by the two start-time files
-and checked/refined by cross-correlating the force magnitudes (the refinement is used when it
-stays within the start files' resolution plus half a controller sample; beyond that it would
-measure the estimator's own dynamics, not the clocks). Its bias is removed on the no-contact
-interval before the first push (found from the sensor itself). Its frame is found by
-``estimate_alignment`` against the UR controller's own estimate ``log_tcp_force``, which is
-independent of forcesense, so the alignment cannot favour forcesense; pushes along one direction
-leave the rotation about it unobservable, and then the rotation is the smallest one that takes
-the nominal mounting (sensor axes along the flange's, up to a 180° turn) onto the data. The
-anchor: ``log_tcp_force`` on the same samples. RMSE per force axis (axes of the URDF's
-``base_link``) and of the error vector's length, with both estimates tared on the same
-no-contact interval (as the sensor is) and as they come.
+Ground truth: the F/T sensor, put into forcesense's convention and tool0's axes by the mount
+of the ``ur5_kkufieta`` mapping (``[mounts.ft]``: its axes along the flange's, sign +1, from
+the geometry, nothing fitted on the test movement). Its clock is put on the controller's by
+the two start-time files and checked/refined by cross-correlating the force magnitudes (the
+refinement is used when it stays within the start files' resolution plus half a controller
+sample; beyond that it would measure the estimator's own dynamics, not the clocks). Its bias
+is removed on the no-contact interval before the first push (found from the sensor itself).
+As a diagnostic only, its frame is also fitted on the test movement by ``estimate_alignment``
+against the UR controller's own estimate ``log_tcp_force`` (and against forcesense); pushes
+along one direction leave the rotation about it unobservable, and then the rotation is the
+smallest one that takes the nominal mounting (sensor axes along the flange's, up to a 180°
+turn) onto the data. The anchor: ``log_tcp_force`` on the same samples, negated by the
+mapping's ``[mounts.tcp_wrench]`` (UR logs the robot's wrench on the environment). RMSE per
+force axis (axes of the URDF's ``base_link``) and of the error vector's length, with both
+estimates tared on the same no-contact interval (as the sensor is) and as they come.
 
-Measured (full data, all 2754 samples, |e| = RMS length of the error vector): forcesense tared
-6.8 N against the UR's 8.7 N (contact samples: 6.8 against 10.7 N); as they come, forcesense
-11.2 N against the UR's 8.9 N, because the nominal model leaves a static offset of 9.4 N at
-this pose (the elbow's identified gain and the URDF's gravity torques, the tool and sensor
-missing from the URDF) that the UR's own model does not have. At standstill the static friction
-holds an unknown share of any torque (the shoulder runs a stick-slip limit cycle of ±8 N·m with
-no external force): neither estimate can see through it.
+Measured (full data, all 2754 samples, |e| = RMS length of the error vector; truth: the F/T
+sensor through the mapping's mount, UR's estimate negated into the environment's wrench):
+forcesense tared 7.12 N against the UR's 9.01 N (contact samples: 7.42 against 11.35 N, 0.65×);
+as they come, forcesense 10.54 N against the UR's 9.01 N, because the nominal model leaves a
+static offset at this pose (the elbow's identified gain and the URDF's gravity torques, the tool
+and sensor missing from the URDF) that the UR's own model does not have. At standstill the
+static friction holds an unknown share of any torque (the shoulder runs a stick-slip limit
+cycle of ±8 N·m with no external force): neither estimate can see through it. (Before issue 16
+the benchmark computed τ_ext = k·i − τ_f − RNEA, the negative of the library's convention, and
+scored against UR's estimate as logged with a frame fitted to it on the test movement, whose
+fallback mirrored an axis: 6.8 / 8.7 N tared, contact 6.8 / 10.7 N, as estimated 11.2 / 8.9 N.
+With the frame fitted on the test movement, a diagnostic now, forcesense is 6.80 N and UR
+10.73 N on the contact samples.)
 
-With the identified model: 7.0 N tared (contact samples 6.9 N) and 9.2 N as estimated (contact
-9.2 N): the static offset falls from 9.4 to 6.6 N, not below the UR's. What is left lies inside
-the static friction: before the push the identified model's τ_ext is −0.09 / +2.51 / +0.47 /
-+1.03 / −0.16 / +0.41 N·m per joint (nominal model −0.09 / −0.10 / −1.93 / +1.29 / −0.21 /
-+0.03), each within its joint's Coulomb level (4.9 / 8.8 / 4.7 / 2.5 / 2.0 / 1.8 N·m), where
-friction can hold any torque and no free-space fit says which. The fit itself is weak where it
-matters: 20 of the 36 base parameters are poorly determined, the elbow's gain moves from 8.7 to
-6.3 ± 0.4 N·m/A (its gain and the forearm's gravity trade off, only the shoulder's fixed scale
-separates them), and every rebuilt body is physically inconsistent (``inertial_consistency``:
-M(q) indefinite at random configurations, min eigenvalue −0.69 kg·m², positive on the test
-movement; fine for this estimate, which never inverts M, not for simulation). The ablation with
-the controller's ratios is worse (10.4 N tared, 11.0 N as estimated): its shoulder pan gain,
-10.69 instead of 6.63 N·m/A, scales that joint's torque of the push.
+With the identified model: 7.43 N tared (contact samples 7.78 N) and 9.17 N as estimated (contact
+9.10 N): the static offset falls, not below the UR's. What is left lies inside the static
+friction: before the push the identified model's τ_ext is +0.09 / −2.51 / −0.47 / −1.03 / +0.16 /
+−0.41 N·m per joint (nominal model +0.09 / +0.10 / +1.93 / −1.29 / +0.21 / −0.03), each within
+its joint's Coulomb level (4.9 / 8.8 / 4.7 / 2.5 / 2.0 / 1.8 N·m), where friction can hold any
+torque and no free-space fit says which. The fit itself is weak where it matters: 20 of the 36
+base parameters are poorly determined, the elbow's gain moves from 8.7 to 6.3 ± 0.4 N·m/A (its
+gain and the forearm's gravity trade off, only the shoulder's fixed scale separates them), and
+every rebuilt body is physically inconsistent (``inertial_consistency``: M(q) indefinite at
+random configurations, min eigenvalue −0.69 kg·m², positive on the test movement; fine for this
+estimate, which never inverts M, not for simulation). The ablation with the controller's ratios
+is worse (10.20 N tared, 10.49 N as estimated): its shoulder pan gain, 10.69 instead of
+6.63 N·m/A, scales that joint's torque of the push.
 
 ``--quick`` runs on the subsets in ``tests/data`` (identification on the Movement_No9 subset,
 the wrist prior from the Movement_No10 subset, the identified model without its ablation): its
@@ -222,9 +234,9 @@ def tcp_force(
     The model torque is the RNEA of ``robot`` (the nominal model, or the identified one of an
     inertial identification) on the identification's filtered signals.
     """
-    tau_ext = ident.predict_torque(rec, filtered=filtered) - model_torque(
-        rec, robot, ident, filtered=filtered
-    )
+    tau_ext = model_torque(rec, robot, ident, filtered=filtered) - ident.predict_torque(
+        rec, filtered=filtered
+    )  # the observer's convention: the torque of the environment's wrench
     valid = (
         filter_recording(rec, signal=None, cutoff=ident.cutoff).valid
         if filtered
@@ -425,9 +437,10 @@ def run(data: Path, quick: bool) -> dict[str, Any]:
     ft_s = on_robot.values["ft"][:, :3] - bias[:3]
     ft_s_files = on_robot_files.values["ft"][:, :3] - bias[:3]
 
-    # -- the UR anchor in world (base_link) axes, and the flange rotations
-    R_wb = robot.frame_pose(rec.q[0], mapping.stream("tcp_wrench").frame or "base")[:3, :3]
-    ur = on_robot.values["tcp_wrench"][:, :3] @ R_wb.T
+    # -- the UR anchor in world (base_link) axes, our sign (its mount), and the flange rotations
+    ur_mount = mapping.mounts["tcp_wrench"]
+    R_wb = robot.frame_pose(rec.q[0], ur_mount.parent)[:3, :3]
+    ur = ur_mount.apply(on_robot.values["tcp_wrench"][:, :3]) @ R_wb.T
     ur_tare = ur[quiet].mean(axis=0)
     R_wf = flange_rotations(rec, robot)
 
@@ -443,7 +456,10 @@ def run(data: Path, quick: bool) -> dict[str, Any]:
     def ft_world(R_fs: list[list[float]], f_sensor: np.ndarray = ft_s) -> np.ndarray:
         return np.einsum("nij,jk,nk->ni", R_wf, np.asarray(R_fs), f_sensor)
 
-    truth = ft_world(frames["vs log_tcp_force"]["R_flange_sensor"])
+    ft_mount = mapping.mounts["ft"]
+    if ft_mount.parent != POINT:
+        raise SystemExit(f"the mapping mounts the F/T sensor on {ft_mount.parent}, not {POINT}")
+    truth = ft_world(ft_mount.matrix.tolist())  # the mapping's mount: nothing fitted here
     # -- forcesense variants and the UR's lag
     est_raw, _ = tcp_force(rec, robot, ident, filtered=False)
     raw_tare = est_raw[quiet].mean(axis=0)
@@ -505,10 +521,15 @@ def run(data: Path, quick: bool) -> dict[str, Any]:
             )
         s2 = sel & shift_ok
         r["UR log_tcp_force, its lag removed (tared)"] = rmse(ur_shift[s2], truth[s2])
+        fit_ur = ft_world(frames["vs log_tcp_force"]["R_flange_sensor"])
+        r["forcesense (tared), frame fitted to log_tcp_force"] = rmse(
+            (est - tare)[sel], fit_ur[sel]
+        )
+        r["UR (tared), frame fitted to log_tcp_force"] = rmse((ur - ur_tare)[sel], fit_ur[sel])
         alt = ft_world(frames["vs forcesense"]["R_flange_sensor"])
         r["forcesense (tared), frame fitted to forcesense"] = rmse((est - tare)[sel], alt[sel])
         r["UR (tared), frame fitted to forcesense"] = rmse((ur - ur_tare)[sel], alt[sel])
-        files_truth = ft_world(frames["vs log_tcp_force"]["R_flange_sensor"], ft_s_files)
+        files_truth = ft_world(ft_mount.matrix.tolist(), ft_s_files)
         r["forcesense (tared), clock from start files only"] = rmse(
             (est - tare)[sel], files_truth[sel]
         )
@@ -548,6 +569,7 @@ def run(data: Path, quick: bool) -> dict[str, Any]:
             "ur_lag_correlation": ur_lag.correlation,
         },
         "frames": frames,
+        "ft_mount": ft_mount.to_dict(),
         "inertial": inertial,
         "rmse": rows,
     }
@@ -619,8 +641,8 @@ def inertial_variant(
 def standstill_torque(
     rec: Recording, robot: RobotModel, ident: DriveIdentification, quiet: np.ndarray
 ) -> np.ndarray:
-    """(nv,) mean τ_ext = k·i − τ_f − RNEA [N·m] on the no-contact interval (at standstill)."""
-    tau_ext = ident.predict_torque(rec) - model_torque(rec, robot, ident)
+    """(nv,) mean τ_ext = RNEA − (k·i − τ_f) [N·m] on the no-contact interval (at standstill)."""
+    tau_ext = model_torque(rec, robot, ident) - ident.predict_torque(rec)
     return np.asarray(tau_ext[quiet].mean(axis=0))
 
 
@@ -696,7 +718,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         f"{out['no_contact_interval_s'][1]:.2f} s (F/T bias removed there, both estimates "
         f"tared there); F/T rows {out['ft_rows']}, repeated rows kept {out['ft_repeated_rows']}"
     )
-    print(f"  F/T frame ({fr['method']}):")
+    mnt = out["ft_mount"]
+    print(
+        f"  F/T mount (the mapping's, used as the truth): parent {mnt['parent']}, sign "
+        f"{mnt['sign']:+d}, R_parent_sensor {mnt['rotation']}"
+    )
+    print(f"  F/T frame fitted on the test movement (diagnostic only, {fr['method']}):")
     if "estimate_alignment" in fr:
         print(f"    estimate_alignment: {fr['estimate_alignment']}")
         print(f"    nominal mounting: {fr['nominal']}, tilt {fr['tilt_from_nominal_deg']:.1f}°")

@@ -28,8 +28,9 @@ chosen on Movement_No10.
 
 Ground truth and scoring as in ``bench_real_ur5_force.py``: the F/T sensor's clock on the
 controller's (start files refined by cross-correlation against the model-based estimate), its
-bias removed on the no-contact interval before the first push, its frame fitted against the
-UR controller's own ``log_tcp_force`` (independent of both estimates); RMSE per force axis
+bias removed on the no-contact interval before the first push, its frame the mapping's mount
+(``[mounts.ft]``, nothing fitted on the test movement), the UR controller's own
+``log_tcp_force`` negated into forcesense's sign (``[mounts.tcp_wrench]``); RMSE per force axis
 (``base_link`` axes) and of the error vector's length |e|, on the same samples for both
 estimates, each tared on the same no-contact interval (as the sensor is) and as they come. The
 UR's own estimate is printed as a reference.
@@ -226,14 +227,14 @@ def run(data: Path, quick: bool, seed: int) -> dict[str, Any]:
     quiet, tare, on_robot = a["quiet"], a["tare"], a["on_robot"]
     ok = valid & on_robot.all_valid()
     ft_s = on_robot.values["ft"][:, :3] - bias[:3]
-    R_wb = robot.frame_pose(rec.q[0], mapping.stream("tcp_wrench").frame or "base")[:3, :3]
-    ur = on_robot.values["tcp_wrench"][:, :3] @ R_wb.T
+    ur_mount = mapping.mounts["tcp_wrench"]  # UR logs the reaction: negated into our sign
+    R_wb = robot.frame_pose(rec.q[0], ur_mount.parent)[:3, :3]
+    ur = ur_mount.apply(on_robot.values["tcp_wrench"][:, :3]) @ R_wb.T
     ur_tare = ur[quiet].mean(axis=0)
     R_wf = U.flange_rotations(rec, robot)
-    in_flange = lambda f: np.einsum("nji,nj->ni", R_wf, f)  # noqa: E731
     contact = ok & (np.linalg.norm(ft_s, axis=1) > thr)
-    frame = U.align_frame(ft_s[contact], in_flange(ur - ur_tare)[contact])
-    truth = np.einsum("nij,jk,nk->ni", R_wf, np.asarray(frame["R_flange_sensor"]), ft_s)
+    M = mapping.mounts["ft"].matrix  # the mapping's F/T mount on tool0: nothing fitted here
+    truth = np.einsum("nij,jk,nk->ni", R_wf, M, ft_s)
 
     # -- the hybrid on the test movement
     hyb = est_l.estimate(filtered(rec, ident), base=est)

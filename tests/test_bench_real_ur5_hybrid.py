@@ -33,8 +33,9 @@ def test_benchmark_quick():
     guarded = out["rmse"]["all"]["hybrid, OOD → model-based (tared)"]
     if out["ood_share_test"] == 1.0:
         assert guarded["vector"] == pytest.approx(out["model_based"]["vector"], rel=1e-9)
-    # Quick (638 training rows, 5 epochs): measured model-based 7.04 N RMS against the F/T
-    # sensor (the UR controller's own log_tcp_force: 8.48 N), hybrid 7.13 N (reduction −1 %);
+    # Quick (638 training rows, 5 epochs): measured model-based 7.42 N RMS against the F/T
+    # sensor (the UR controller's own log_tcp_force, negated into our sign: 8.84 N), hybrid
+    # 7.45 N (reduction −0.4 %; before issue 16's sign and mount fix 7.04 / 8.48 / 7.13 N);
     # a frame or sign bug in the model-based force, or a hybrid that learned the wrong residual,
     # is far off these.
     ur = out["rmse"]["all"]["UR log_tcp_force (tared)"]["vector"]

@@ -351,7 +351,9 @@ def test_cli_identify_json(tmp_path, bare, drive, capsys):
     rec, _, _ = simulate(bare, drive, 30.0, 9)
     path = rec.save(tmp_path / "free.npz")
     out = tmp_path / "drive.json"
-    assert cli_main(["identify", str(path), "--robot", "ur5", "--json", "-o", str(out)]) == 0
+    # gains against the nominal model (--inertial off: the default also fits the inertials)
+    assert cli_main(["identify", str(path), "--robot", "ur5", "--inertial", "off", "--json",
+                     "-o", str(out)]) == 0  # fmt: skip
     payload = json.loads(capsys.readouterr().out)
     assert payload["format"] == "forcesense-drive-identification"
     gains = np.array(payload["drive"]["gains"])
@@ -360,7 +362,7 @@ def test_cli_identify_json(tmp_path, bare, drive, capsys):
     assert np.all(np.abs(gains - GAINS) < 4 * std) and np.all(std < 0.03 * GAINS)
     assert np.allclose(gains[:5], GAINS[:5], rtol=0.01)
     assert np.allclose(DriveModel.load(out).gains, gains)
-    assert cli_main(["identify", str(path), "--robot", "ur5"]) == 0
+    assert cli_main(["identify", str(path), "--robot", "ur5", "--inertial", "off"]) == 0
     text = capsys.readouterr().out
     assert "shoulder_lift_joint" in text and "N·m/A" in text
 

@@ -201,3 +201,48 @@ def test_refuses_identifications_it_cannot_use(panda, twin, tmp_path):
         standard_parameters(model)[0],
         atol=1e-12,
     )
+
+
+def test_a_model_file_with_base_parameters_gives_the_identified_model(panda, twin, tmp_path):
+    """What ``estimate --drive model.json`` gets: the identified inertials, unless declined."""
+    from forcesense.robot import load_drive_file
+
+    ident, model, _ = twin
+    path = ident.save(tmp_path / "model.json")
+    loaded = load_drive_file(path, panda)
+    assert loaded.inertial and loaded.identification is not None
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q, dq, ddq = (rng.uniform(-1, 1, panda.nv) for _ in range(3))
+        np.testing.assert_allclose(
+            loaded.robot.inverse_dynamics(q, dq, ddq), model.inverse_dynamics(q, dq, ddq),
+            atol=1e-9,
+        )  # fmt: skip
+    nominal = load_drive_file(path, panda, inertial=False)
+    assert not nominal.inertial and nominal.robot is panda
+
+
+def test_auto_keeps_the_identified_inertials_of_a_mismatched_twin(panda, twin):
+    """``forcesense identify`` at its default on the heavier twin: the inertials win the check."""
+    from forcesense.robot import identify_with_priors
+
+    _, _, test = twin
+    train = simulate(
+        panda,
+        duration=8.0,
+        sensors=SensorSuite(torque_noise=0.05),
+        seed=5,
+        mismatch=MISMATCH,
+        reference=JointReference.random_smooth(panda, seed=6, velocity_fraction=0.6),
+    )
+    res = identify_with_priors([train], panda, signal="tau", friction="none")
+    ident = res.identification
+    check = ident.provenance["inertial_check"]
+    assert check["kept"] and ident.base_parameters is not None
+    assert check["identified_total_Nm"] < 0.5 * check["nominal_total_Nm"]
+    # and on a run it never saw, the identified model is the better one
+    nominal = identify_with_priors([train], panda, signal="tau", friction="none", inertial="off")
+    held = ident.evaluate(test, panda).rmse
+    assert np.sqrt(np.mean(held**2)) < 0.5 * np.sqrt(
+        np.mean(nominal.identification.evaluate(test, panda).rmse ** 2)
+    )

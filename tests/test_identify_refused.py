@@ -84,7 +84,10 @@ def test_fix_gain_identifies_friction_at_the_prior(robot, rec, scale):
     assert by_hand.refused == {}
     for name in ("gains", "coulomb", "viscous"):
         assert np.array_equal(getattr(ident.drive, name), getattr(by_hand.drive, name))
-    assert np.array_equal(ident.gains_std, by_hand.gains_std)
+    assert np.array_equal(ident.gains_std[:W3], by_hand.gains_std[:W3])
+    # the prior's stated uncertainty (prior_rel_std, default 0.25), not a fit's zero
+    assert by_hand.gains_std[W3] == 0 and ident.gains_std[W3] == 0.25 * prior[W3]
+    assert ident.prior_std == {"wrist_3_joint": 0.25 * prior[W3]}
 
 
 def test_leave_out_keeps_the_prior_gain_and_no_friction(robot, rec):

@@ -191,7 +191,8 @@ def test_damaged_end_of_a_real_file_is_cut_off_and_reported(tmp_path):
 
 def test_read_log_reads_the_real_subset_in_one_call():
     rec = read_log(NO10, "ur5_kkufieta")
-    assert rec.robot == "ur5" and rec.wrench is not None and rec.ft_frame == "ft_sensor"
+    # the mapping's [mounts.ft] puts the reading on tool0 (it was "ft_sensor", no URDF frame)
+    assert rec.robot == "ur5" and rec.wrench is not None and rec.ft_frame == "tool0"
     ft = rec.metadata["log_report"]["streams"]["ft"]
     assert ft["offset"] == pytest.approx(-0.00115, abs=1e-6)
     assert ft["offset_source"] == "start-time files" and ft["rate"] == pytest.approx(208, rel=0.02)
@@ -349,11 +350,14 @@ def test_benchmark_quick():
         "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
         "wrist_1_joint", "wrist_2_joint", "wrist_3_joint",
     }  # fmt: skip
-    # Quick (the tests/data subsets: 262 test samples, 134 in contact). Measured: forcesense
-    # tared 7.04 N RMS against the F/T sensor (error vector), the UR's own log_tcp_force
-    # 8.48 N; as they come 10.03 N (the nominal model's static offset); the identified model
-    # 7.06 N; in contact 9.82 N. A sign or frame bug in the Jacobian, the gains or the
-    # sensor's alignment is far off these.
+    # Quick (the tests/data subsets: 262 test samples, 134 in contact). Measured, truth the
+    # F/T sensor through the mapping's mount, UR's estimate negated into our convention
+    # (issue 16; before, with τ_ext = k·i − RNEA, UR as logged and a frame fitted to it on the
+    # test movement: 7.04 / 8.48 / 10.03 / 7.06 / 9.82 N): forcesense tared 7.42 N RMS
+    # against the F/T sensor (error vector), the UR's own log_tcp_force 8.84 N; as they come
+    # 10.37 N (the nominal model's static offset); the identified model 7.43 N; in contact
+    # 10.35 N. A sign or frame bug in the Jacobian, the gains or the sensor's mount is far
+    # off these.
     assert out["contact_samples"] == 134 and out["samples"] == 262
     ours, ur = rows["forcesense (tared)"]["vector"], rows["UR log_tcp_force (tared)"]["vector"]
     assert 6.0 < ours < 8.0 and ours < ur
@@ -362,13 +366,15 @@ def test_benchmark_quick():
     assert 6.0 < rows["forcesense, identified model (tared)"]["vector"] < 8.0
     assert 8.5 < out["rmse"]["contact"]["forcesense (tared)"]["vector"] < 11.0
     # identified gains: shoulder lift 11.70 N·m/A, elbow 9.16 (the others take the controller's
-    # ratio, 10.2-10.7); the sensor sits 6.3° off its nominal mounting, pushed along the
-    # flange's +z (0.999)
+    # ratio, 10.2-10.7); the frame fitted on the test movement (a diagnostic) sits 7.8° off
+    # the nominal mounting; the hand pushes the tool towards the flange: the environment's
+    # force on the robot along the flange's -z (-0.999)
     gains = out["gains"]
     assert 11.0 < gains[1] < 12.5 and 8.5 < gains[2] < 10.0
     assert all(9.5 < g < 11.5 for g in (gains[0], *gains[3:]))
     assert frame["tilt_from_nominal_deg"] < 10.0
-    assert frame["push_in_flange"][2] > 0.99
+    assert frame["push_in_flange"][2] < -0.99
+    assert out["ft_mount"]["parent"] == "tool0" and out["ft_mount"]["sign"] == 1
 
 
 def test_mapping_toml_file_is_valid_toml():

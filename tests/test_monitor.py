@@ -99,3 +99,46 @@ def test_parts_of_other_robots_are_refused(panda):
     rec = simulate(panda, duration=0.1, reference=JointReference.hold(home(panda)), seed=0)
     log = mon.run(rec)
     assert log.wrench is None and log.detected is None and log.events == ()
+
+
+class Wrapped:
+    """A TorqueEstimator that is not a model-based one (the monitor's generic path)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.joint_names, self.nv = inner.joint_names, inner.nv
+
+    def reset(self):
+        self.inner.reset()
+
+    def update(self, sample):
+        return self.inner.update(sample)
+
+    def run(self, recording):
+        return self.inner.run(recording)
+
+
+def test_the_tare_on_the_generic_path_equals_the_fast_one(panda):
+    """A held pose with mismatch, then the push: the automatic tare acts the same for any
+    estimator (the generic path corrects the estimator's series) and removes the model error."""
+    from forcesense.sensorless.estimation.tare import SensorlessTare, TareSettings
+    from forcesense.sim import ModelMismatch
+
+    push = ScriptedForce("panda_link7", POINT, FORCE, Push(1.2, 0.6, 0.1))
+    rec = simulate(panda, duration=1.9, reference=JointReference.hold(home(panda)),
+                   sensors=SensorSuite(torque_noise=0.05), contacts=[push],
+                   mismatch=ModelMismatch.random(panda, seed=2), seed=2)  # fmt: skip
+    logs = []
+    for wrap in (False, True):
+        obs, cwe, det = parts(panda, [])
+        est = Wrapped(obs) if wrap else obs
+        tare = SensorlessTare(panda, TareSettings(auto=True))
+        mon = ContactMonitor(est, contact=cwe, detector=det, tare=tare)
+        logs.append(mon.run(rec))
+        assert tare.tare_times and max(tare.tare_times) < 1.2
+    np.testing.assert_allclose(logs[1].wrench, logs[0].wrench, atol=1e-9)
+    np.testing.assert_allclose(logs[1].estimates.tau_ext, logs[0].estimates.tau_ext, atol=1e-9)
+    assert len(logs[0].events) == 1  # the push, detected on the tared estimate
+    hold = (rec.t > 1.4) & (rec.t < 1.65)
+    err = logs[0].wrench[hold, :3] - FORCE
+    assert np.sqrt(np.mean(np.sum(err**2, axis=1))) < 0.3

@@ -6,12 +6,61 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from forcesense.errors import InputError
 from forcesense.spatial import make_transform, rpy_to_rotation
+
+if TYPE_CHECKING:
+    from forcesense.recording import Recording
+
+DATASETS = {"panda_cognetti": "load_panda_cognetti"}  # --map names of io.realdata readers
+
+
+def read_recording(path: Path, mapping: str | None, robot_name: str | None) -> Recording:
+    """A recording from a .npz, or from a log (folder, file or ROS bag) through ``--map``.
+
+    ``mapping``: a mapping file or bundled mapping name for CSV logs and bags, or the name of
+    a bundled dataset reader (:data:`DATASETS`); None for a forcesense recording (.npz).
+
+    Raises:
+        InputError: a log or folder without ``mapping``.
+    """
+    from forcesense.recording import Recording
+
+    if path.is_dir() and mapping in DATASETS:
+        from forcesense.io import realdata
+
+        rec: Recording = getattr(realdata, DATASETS[mapping])(path)
+        return rec
+    if is_bag(path):
+        from forcesense.io.bags.read import read_bag
+        from forcesense.robot.model import load_robot
+
+        robot = None if robot_name is None else load_robot(robot_name, load_meshes=False)
+        return read_bag(path, mapping, robot=robot)
+    if mapping is not None:
+        from forcesense.io import read_log
+
+        return read_log(path, mapping, robot=robot_name, metadata={"name": path.stem})
+    if path.is_dir() or path.suffix != ".npz":
+        raise InputError(
+            f"{path} is not a forcesense recording (.npz): pass --map MAP.toml, a bundled "
+            "mapping (ur_rtde, franka_logtocsv, franka_rostopic, franka_generic, kuka_fri, "
+            "ur5_kkufieta) or a dataset reader (panda_cognetti) to say what it holds",
+            field="--map",
+        )
+    return Recording.load(path)
+
+
+def is_bag(path: Path) -> bool:
+    """A ROS bag: a .bag/.mcap/.db3 file, or a ROS 2 bag folder (with metadata.yaml)."""
+    if path.suffix.lower() in (".bag", ".mcap", ".db3"):
+        return True
+    return path.is_dir() and (path / "metadata.yaml").is_file()
 
 
 def add_json(parser: argparse.ArgumentParser) -> None:

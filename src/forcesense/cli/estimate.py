@@ -9,14 +9,19 @@ from typing import Any
 
 import numpy as np
 
-from forcesense.cli.common import add_json, emit
+from forcesense.cli.common import DATASETS, add_json, emit, read_recording
+from forcesense.cli.estimate_reference import (
+    add_reference_options,
+    checked_reference,
+    reference_lines,
+    reference_table,
+)
 from forcesense.errors import InputError
 from forcesense.recording import Recording
 
 __all__ = ["DATASETS", "OUTPUTS", "register", "run_estimate"]
 
 OUTPUTS = (".csv", ".npz", ".bag", ".mcap", ".db3")  # -o formats (the last three: ROS bags)
-DATASETS = {"panda_cognetti": "load_panda_cognetti"}  # --map names of io.realdata readers
 
 
 def register(sub: Any) -> None:
@@ -57,6 +62,20 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--gain", type=float, default=50.0, help="observer gain K_O [1/s] (50)")
     p.add_argument("--frame", help="frame of the estimated wrench (default F/T frame or tool)")
+    add_reference_options(p)
+    p.add_argument(
+        "--tare",
+        default="none",
+        help="sensorless tare of the model error: none (default), auto (at quiet no-contact "
+        "intervals) or T0:T1 (on that interval of the log's clock, seconds)",
+    )
+    p.add_argument(
+        "--friction",
+        choices=("smooth", "band", "stick"),
+        default="smooth",
+        help="with --drive: friction at standstill: smooth (the drive's model, default), band "
+        "(its static band in the std) or stick (a per-joint stick state corrects it)",
+    )
     p.add_argument(
         "-o",
         "--output",
@@ -109,36 +128,7 @@ def register(sub: Any) -> None:
 
 def _load(path: Path, mapping: str | None, robot_name: str | None) -> Recording:
     """A recording from a .npz, or from a log (folder or file) through ``--map``."""
-    if path.is_dir() and mapping in DATASETS:
-        from forcesense.io import realdata
-
-        rec: Recording = getattr(realdata, DATASETS[mapping])(path)
-        return rec
-    if _is_bag(path):
-        from forcesense.io.bags.read import read_bag
-        from forcesense.robot.model import load_robot
-
-        robot = None if robot_name is None else load_robot(robot_name, load_meshes=False)
-        return read_bag(path, mapping, robot=robot)
-    if mapping is not None:
-        from forcesense.io import read_log
-
-        return read_log(path, mapping, robot=robot_name, metadata={"name": path.stem})
-    if path.is_dir() or path.suffix != ".npz":
-        raise InputError(
-            f"{path} is not a forcesense recording (.npz): pass --map MAP.toml, a bundled "
-            "mapping (ur_rtde, franka_logtocsv, franka_rostopic, franka_generic, kuka_fri, "
-            "ur5_kkufieta) or a dataset reader (panda_cognetti) to say what it holds",
-            field="--map",
-        )
-    return Recording.load(path)
-
-
-def _is_bag(path: Path) -> bool:
-    """A ROS bag: a .bag/.mcap/.db3 file, or a ROS 2 bag folder (with metadata.yaml)."""
-    if path.suffix.lower() in (".bag", ".mcap", ".db3"):
-        return True
-    return path.is_dir() and (path / "metadata.yaml").is_file()
+    return read_recording(path, mapping, robot_name)
 
 
 def _progress(name: str) -> Any:
@@ -155,11 +145,12 @@ def _progress(name: str) -> Any:
 
 def run_estimate(args: argparse.Namespace) -> int:
     """``forcesense estimate``."""
-    from forcesense.robot.drive import DriveModel
+    from forcesense.robot.identified_model import load_drive_file
     from forcesense.robot.model import load_robot
     from forcesense.sensorless.replay import ReplayOptions, replay, replay_many, thresholds_from
 
-    opts = ReplayOptions(gain=args.gain, frame=args.frame)
+    opts = ReplayOptions(gain=args.gain, frame=args.frame, tare=args.tare,
+                         friction=args.friction)  # fmt: skip
     if args.workers < 1:
         raise InputError("--workers must be ≥ 1", field="--workers")
     if args.output is not None and args.output.suffix not in OUTPUTS:
@@ -206,7 +197,13 @@ def run_estimate(args: argparse.Namespace) -> int:
             # meshes: to localize collisions (with --calibrate) and to draw the robot (--rrd)
             meshes = args.calibrate is not None or args.rrd is not None
             robot = load_robot(robot_name, load_meshes=meshes)
-            drive = None if args.drive is None else DriveModel.load(args.drive)
+            rec = checked_reference(args, rec, robot)  # compared, never skipped
+            drive = None
+            if args.drive is not None:  # a model file: its identified inertials when present
+                loaded = load_drive_file(args.drive, robot)
+                drive, robot = loaded.drive, loaded.robot
+                if loaded.inertial and not (args.quiet or args.json):
+                    print(f"{args.drive}: the identified inertial parameters", file=sys.stderr)
             thr = None
             if args.calibrate is not None:
                 thr = thresholds_from(
@@ -222,14 +219,17 @@ def run_estimate(args: argparse.Namespace) -> int:
                 progress=None if quiet else _progress(path.name),
                 name=path.stem,
             )
+            ref_table, ref_series = reference_table(args, path, rec, robot, log)
             learned = None if args.learned is None else _learned(args, rec, robot_name, robot)
             if args.output is not None:
                 _write(args.output, rec, log, None if learned is None else learned[1])
             out = summary.as_dict()
+            if ref_table is not None:
+                out["reference"] = ref_table
             if learned is not None:
                 out["learned"] = learned[0]
             if args.rrd is not None or args.report is not None:
-                out.update(_visuals(args, rec, robot_name, log, summary))
+                out.update(_visuals(args, rec, robot_name, log, summary, ref_series))
             summaries.append(out)
     payload: dict[str, Any] = {"recordings": summaries}
     wrote = [str(p) for p in (args.output, args.rrd, args.report) if p is not None]
@@ -244,7 +244,7 @@ def run_estimate(args: argparse.Namespace) -> int:
 
 
 def _visuals(args: argparse.Namespace, rec: Recording, robot_name: str, log: Any,
-             summary: Any) -> dict[str, Any]:  # fmt: skip
+             summary: Any, series: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
     """Write the --rrd and --report files; return what to add to the summary."""
     from forcesense.robot.model import load_robot
     from forcesense.sensorless.replay import force_reference_in_world
@@ -252,8 +252,8 @@ def _visuals(args: argparse.Namespace, rec: Recording, robot_name: str, log: Any
 
     out: dict[str, Any] = {}
     robot = load_robot(robot_name)  # with its meshes
-    reference = None
-    if rec.wrench is not None and rec.ft_frame == summary.frame:
+    reference = (series or {}).get("reference")
+    if reference is None and rec.wrench is not None and rec.ft_frame == summary.frame:
         reference, ok = force_reference_in_world(rec, robot, log, summary.frame)
         reference = np.where(ok[:, None], reference, np.nan)
     if args.rrd is not None:
@@ -269,7 +269,12 @@ def _visuals(args: argparse.Namespace, rec: Recording, robot_name: str, log: Any
         out["rrd"] = str(args.rrd)
     if args.report is not None:
         rep = write_report(
-            args.report, rec, log, reference=reference, title=f"{summary.name}: forcesense estimate"
+            args.report,
+            rec,
+            log,
+            reference=reference,
+            controller=(series or {}).get("controller"),
+            title=f"{summary.name}: forcesense estimate",
         )
         out["report"] = str(args.report)
         out["report_image"] = rep.get("image")
@@ -427,5 +432,7 @@ def _text(s: dict[str, Any]) -> str:
         if le["rmse"] is not None:
             lines.append("  " + "".join(f"{v:>{w}.3f}" for v in le["rmse"])
                          + f"  learned RMSE vs truth [{unit}]")  # fmt: skip
+    if s.get("reference") is not None:
+        lines.extend(reference_lines(s["reference"]))
     lines.extend(f"  note: {n}" for n in s["notes"])
     return "\n".join(lines)

@@ -30,7 +30,10 @@ nominal inertials.
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -38,11 +41,18 @@ import pinocchio as pin
 from forcesense._validate import FloatArray
 from forcesense.errors import InputError, NonFiniteError, ShapeError
 from forcesense.robot.base_params import base_parameter_map, standard_parameters
+from forcesense.robot.drive import DriveFileError, DriveModel
 from forcesense.robot.fit_stats import BaseParameters
 from forcesense.robot.identify_result import DriveIdentification
 from forcesense.robot.model import RobotModel
 
-__all__ = ["InertialConsistency", "identified_model", "inertial_consistency"]
+__all__ = [
+    "InertialConsistency",
+    "LoadedDrive",
+    "identified_model",
+    "inertial_consistency",
+    "load_drive_file",
+]
 
 _CONSISTENCY_TOL = 1e-12  # [kg·m²]: a point mass or a flat link sits on the boundary (eig 0)
 
@@ -223,3 +233,68 @@ def inertial_consistency(
     mass.setflags(write=False)
     min_eig.setflags(write=False)
     return InertialConsistency(robot.joint_names, mass, min_eig, m_eig, n_configurations)
+
+
+@dataclass(frozen=True, eq=False)
+class LoadedDrive:
+    """What a drive or model file gives an estimator (:func:`load_drive_file`).
+
+    Attributes:
+        drive: the :class:`~forcesense.robot.drive.DriveModel` (gains, friction).
+        robot: the model to estimate with: the identified model (:func:`identified_model`)
+            when the file has base inertial parameters and they were asked for, else the
+            nominal model given.
+        identification: the full identification (statistics, provenance), or None for a
+            plain drive file (format ``forcesense-drive``).
+        inertial: whether ``robot`` carries identified inertials.
+    """
+
+    drive: DriveModel
+    robot: RobotModel
+    identification: DriveIdentification | None
+    inertial: bool
+
+
+def load_drive_file(
+    path: str | os.PathLike[str], robot: RobotModel, *, inertial: bool = True
+) -> LoadedDrive:
+    """Read a model file of ``forcesense identify -o`` (or an older plain drive file).
+
+    An identification file (format ``forcesense-drive-identification``) gives its drive model
+    and, when it holds base inertial parameters and ``inertial`` is True (the default), the
+    identified model of ``robot`` (:func:`identified_model`): what an estimator should use. A
+    plain drive file (format ``forcesense-drive``, the ``drive`` of an identification) gives
+    the drive with the nominal ``robot``.
+
+    Args:
+        path: the JSON file.
+        robot: the nominal model (the one the identification used).
+        inertial: use the identified inertial parameters when the file has them.
+
+    Raises:
+        DriveFileError: missing, unreadable or malformed file.
+        InputError: the file was identified for another robot (other joints or base
+            parameters): identify again with that robot's recordings, or pass its --robot.
+    """
+    p = Path(path)
+    try:
+        d = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DriveFileError(f"cannot read drive model: {exc}", path=str(p)) from None
+    if isinstance(d, dict) and d.get("format") == "forcesense-drive-identification":
+        ident = DriveIdentification.from_dict(d, path=str(p))
+        drive = ident.drive
+    else:
+        ident, drive = None, DriveModel.from_dict(d, path=str(p))
+    missing = [j for j in robot.joint_names if j not in drive.joint_names]
+    if missing or drive.nv != robot.nv:
+        raise InputError(
+            f"{p} is a drive model of joints {list(drive.joint_names)}; robot {robot.name} "
+            f"has {list(robot.joint_names)}: identify a model of this robot "
+            "(forcesense identify ... --robot NAME)",
+            field="--drive",
+        )
+    drive = drive.reordered(robot.joint_names)
+    if ident is not None and inertial and ident.base_parameters is not None:
+        return LoadedDrive(drive, identified_model(robot, ident.base_parameters), ident, True)
+    return LoadedDrive(drive, robot, ident, False)

@@ -56,6 +56,7 @@ from forcesense.robot.identify_result import DriveIdentification
 from forcesense.robot.model import RobotModel
 
 __all__ = [
+    "DEFAULT_PRIOR_REL_STD",
     "FRICTION_MODELS",
     "REFUSAL_MODES",
     "BaseParameters",
@@ -68,6 +69,7 @@ __all__ = [
 ]
 
 REFUSAL_MODES = ("raise", "leave_out", "fix_gain")
+DEFAULT_PRIOR_REL_STD = 0.25  # stated relative uncertainty of a gain taken from its prior
 MIN_MOVING_SAMPLES = 20  # fewest samples above min_speed per identified joint
 
 
@@ -90,6 +92,7 @@ def identify_drive(
     max_gain_rel_std: float = 0.05,
     use_recorded_ddq: bool = True,
     refused: str = "raise",
+    prior_rel_std: float | ArrayLike = DEFAULT_PRIOR_REL_STD,
 ) -> DriveIdentification:
     """Identify gains and friction (and optionally base inertials) from free-space motion.
 
@@ -133,6 +136,11 @@ def identify_drive(
             ``scale_joint``). The result's ``refused`` maps each refused joint to the reason
             (also stored in ``drive.metadata["refused"]``); the other joints are identified
             exactly as if the refused ones had been left out or fixed by the caller.
+        prior_rel_std: the relative standard uncertainty stated for a gain that fell back on
+            its ``nominal_gains`` prior, one value or (nv,) (default 0.25: a datasheet-like
+            value, not a fit); it
+            is the joint's entry of :attr:`DriveIdentification.gains_std` and of
+            ``drive.metadata["priors"]``.
 
     Raises:
         InputError: unknown friction model, signal or ``refused`` mode, missing signal, no
@@ -188,6 +196,7 @@ def identify_drive(
             field="nominal_gains",
         )
     prior = fixed.copy() if nominal is None else nominal
+    free_gain = np.isnan(fixed)  # gains the caller left to the data
     min_speed = 2 * v_eps if min_speed is None else float(min_speed)
     data = Stacked(recs, robot, signal, cutoff, use_recorded_ddq)
     q, dq, ddq, cur = data.q, data.dq, data.ddq, data.i
@@ -293,8 +302,18 @@ def identify_drive(
         "inertial": inertial,
         "recordings": len(recs),
     }
+    rel = np.broadcast_to(np.asarray(prior_rel_std, dtype=float), (nv,))
+    prior_std = {
+        name: float(rel[names.index(name)] * abs(prior[names.index(name)]))
+        for name in refusals
+        if free_gain[names.index(name)]
+    }
     if refusals:
         metadata["refused"] = dict(refusals)
+    if prior_std:
+        metadata["priors"] = {
+            n: {"gain": float(prior[names.index(n)]), "std": prior_std[n]} for n in prior_std
+        }
     drive = DriveIdentification.drive_from_fits(fits, v_eps, friction, metadata)
     return DriveIdentification(
         drive,
@@ -309,6 +328,7 @@ def identify_drive(
         len(recs),
         min_speed,
         refusals,
+        prior_std,
     )
 
 

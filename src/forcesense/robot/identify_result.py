@@ -73,6 +73,8 @@ class DriveIdentification:
     n_recordings: int
     min_speed: float = 0.0
     refused: dict[str, str] = field(default_factory=dict)
+    prior_std: dict[str, float] = field(default_factory=dict)
+    provenance: dict[str, Any] = field(default_factory=dict)
 
     @staticmethod
     def drive_from_fits(
@@ -98,8 +100,8 @@ class DriveIdentification:
 
     @property
     def gains_std(self) -> FloatArray:
-        """(nv,) standard uncertainty of the gains [N·m/A]."""
-        return np.array([f.std[0] for f in self.joints])
+        """(nv,) standard uncertainty of the gains [N·m/A] (the stated prior's for fallbacks)."""
+        return np.array([self.prior_std.get(f.name, f.std[0]) for f in self.joints])
 
     @property
     def residual_rms(self) -> FloatArray:
@@ -162,6 +164,8 @@ class DriveIdentification:
             "n_recordings": self.n_recordings,
             "min_speed": self.min_speed,
             "refused": dict(self.refused),
+            "prior_std": dict(self.prior_std),
+            "provenance": dict(self.provenance),
             "drive": self.drive.to_dict(),
             "joints": [f.to_dict() for f in self.joints],
             "excitation": {
@@ -204,6 +208,8 @@ class DriveIdentification:
                 int(d["n_recordings"]),
                 float(d.get("min_speed", 0.0)),
                 {str(k): str(v) for k, v in dict(d.get("refused") or {}).items()},
+                {str(k): float(v) for k, v in dict(d.get("prior_std") or {}).items()},
+                dict(d.get("provenance") or {}),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise DriveFileError(f"malformed identification: {exc!r}", path=path) from None

@@ -33,12 +33,14 @@ from forcesense._validate import FloatArray, positive
 from forcesense.errors import InputError
 from forcesense.recording import Recording
 from forcesense.robot.drive import DriveModel
+from forcesense.robot.identified_model import load_drive_file
 from forcesense.robot.model import RobotModel, load_robot
 from forcesense.sensorless.contact.wrench import ContactWrenchEstimator
 from forcesense.sensorless.estimation.estimator import ExternalTorqueEstimator
 from forcesense.sensorless.estimation.inputs import JointTorqueInput
 from forcesense.sensorless.estimation.observer import MomentumObserver
 from forcesense.sensorless.estimation.protocol import TorqueEstimator
+from forcesense.sensorless.estimation.tare import SensorlessTare, TareSettings
 from forcesense.sensorless.events.calibration import calibrate_thresholds
 from forcesense.sensorless.events.collision import CollisionDetector
 from forcesense.sensorless.events.monitor import ContactMonitor, MonitorLog
@@ -66,6 +68,12 @@ class ReplayOptions:
             tared for the comparison.
         localize: with collision detection and a robot loaded with its meshes, localize each
             collision on the link surfaces (``sensorless.localization``) for its isolation.
+        tare: the sensorless tare of τ̂_ext (:mod:`~forcesense.sensorless.estimation.tare`):
+            ``"none"`` (or None), ``"auto"`` (at quiet no-contact intervals), ``"T0:T1"`` (on
+            that interval of the recording's clock [s]) or a ``TareSettings``.
+        friction: the friction model at standstill with a drive model (``"smooth"``,
+            ``"band"`` or ``"stick"``,
+            :mod:`~forcesense.sensorless.estimation.friction_state`); ignored for joint torques.
     """
 
     gain: float = 50.0
@@ -75,6 +83,8 @@ class ReplayOptions:
     frame: str | None = None
     tare_time: float = 0.2
     localize: bool = True
+    tare: str | TareSettings | None = None
+    friction: str = "smooth"
 
 
 @dataclass(frozen=True)
@@ -167,7 +177,8 @@ def _signal(estimator: TorqueEstimator, drive: DriveModel | None) -> str:
 def _inputs(robot: RobotModel, drive: DriveModel | None, opts: ReplayOptions) -> JointTorqueInput:
     if drive is None:
         return JointTorqueInput(robot, torque_noise=opts.torque_noise)
-    return JointTorqueInput(robot, drive=drive, current_noise=opts.current_noise)
+    return JointTorqueInput(robot, drive=drive, current_noise=opts.current_noise,
+                            friction=opts.friction)  # fmt: skip
 
 
 def replay(
@@ -223,11 +234,27 @@ def replay(
             localizer = ContactLocalizer(robot, SurfaceSampling.from_robot(robot),
                                          torque_noise=thresholds.smooth_noise)  # fmt: skip
         detector = CollisionDetector(robot, thresholds, localizer=localizer)
-    monitor = ContactMonitor(obs, contact=contact, detector=detector)
+    tare_settings = TareSettings.parse(opts.tare)
+    tare = None if tare_settings is None else SensorlessTare(robot, tare_settings)
+    monitor = ContactMonitor(obs, contact=contact, detector=detector, tare=tare)
     t0 = time.perf_counter()
     log = monitor.run(rec, progress=progress)
     seconds = time.perf_counter() - t0
-    return log, _summary(rec, robot, log, frame, opts, seconds, name, _signal(obs, drive))
+    summary = _summary(rec, robot, log, frame, opts, seconds, name, _signal(obs, drive))
+    if tare is not None:  # say what the tare did (an automatic one may find no quiet interval)
+        from dataclasses import replace as _with
+
+        when = ", ".join(f"{x:.2f}" for x in tare.tare_times[:5])
+        more = f" and {len(tare.tare_times) - 5} more" if len(tare.tare_times) > 5 else ""
+        note = (
+            f"τ_ext tared at {when}{more} s"
+            if tare.tare_times
+            else "τ_ext not tared: no quiet interval without contact (--tare T0:T1 names one)"
+        )
+        if tare.settings.interval is not None:
+            note = "τ_ext tared on {:g}:{:g} s (from the start)".format(*tare.settings.interval)
+        summary = _with(summary, notes=(*summary.notes, note))
+    return log, summary
 
 
 def _summary(rec: Recording, robot: RobotModel, log: MonitorLog, frame: str,
@@ -248,8 +275,10 @@ def _summary(rec: Recording, robot: RobotModel, log: MonitorLog, frame: str,
     if rec.wrench is not None and rec.ft_frame == frame and log.wrench is not None:
         f_rmse, f_norm = _force_errors(rec, robot, log, frame, opts.tare_time, notes)
     elif rec.wrench is not None:
-        notes.append(f"the F/T reading is at {rec.ft_frame}, the estimate at {frame}: "
-                     "not compared")  # fmt: skip
+        notes.append(f"the F/T reading is at {rec.ft_frame}, the estimate at {frame}: no "
+                     "force_rmse here (sensorless.reference.force_error_table compares the "
+                     "forces in world axes; a reading in no URDF frame needs a mount, "
+                     "io.logs.mount)")  # fmt: skip
     events = tuple(
         {"onset": e.onset, "detected_at": e.detected_at, "released_at": e.released_at,
          "link": e.isolation.link, "candidates": list(e.isolation.candidates),
@@ -322,7 +351,10 @@ def _replay_file(args: tuple[str, str, str | None, str | None, ReplayOptions,
                              TorqueEstimator | None]) -> dict[str, Any]:  # fmt: skip
     path, robot_name, drive_path, free_path, opts, estimator = args
     robot = load_robot(robot_name, load_meshes=free_path is not None and opts.localize)
-    drive = None if drive_path is None else DriveModel.load(drive_path)
+    drive = None
+    if drive_path is not None:  # a model file: its identified inertials when present
+        loaded = load_drive_file(drive_path, robot)
+        drive, robot = loaded.drive, loaded.robot
     thr = None
     if free_path is not None:
         thr = thresholds_from(Recording.load(free_path), robot, drive=drive, options=opts,
@@ -348,7 +380,8 @@ def replay_many(
     Args:
         paths: the recordings (.npz).
         robot: the bundled robot's name.
-        drive: a drive model JSON (estimate from currents), or None.
+        drive: a model file of ``forcesense identify -o`` or a drive model JSON (estimate from
+            currents; the identified inertial parameters when the file has them), or None.
         free: a contact-free recording for the collision thresholds, or None.
         options: :class:`ReplayOptions`.
         workers: parallel local processes (without ``ray_address``).

@@ -376,6 +376,7 @@ def write_report(
     *,
     reference: ArrayLike | None = None,
     tau_reference: ArrayLike | None = None,
+    controller: ArrayLike | None = None,
     title: str | None = None,
     width: float = 12.0,
     dpi: int = 100,
@@ -391,6 +392,7 @@ def write_report(
             axes: world axes at the monitored point) [N, N·m], NaN where missing; or None.
         tau_reference: (N, nv) reference τ_ext in the log's joint order [N·m] (e.g. a robot's
             own estimate); default the recording's true ``tau_ext`` when it has one.
+        controller: (N, 3|6) the robot controller's own wrench estimate, as ``reference``.
         title: the figure title (default: the robot and the duration).
         width: figure width [in]; the height follows from the panels.
         dpi: pixels per inch; the PNG is round(width·dpi) × round(height·dpi) pixels.
@@ -417,6 +419,7 @@ def write_report(
         raise InputError("a report needs the MonitorLog of the recording", field="log")
     d = _gather(recording, log, reference, tau_reference)
     summary = _summarize(d, title, window)
+    ctrl = reference_series(controller, "controller", len(d.t), (3, 6))
     Figure, FigureCanvasAgg = _matplotlib()
 
     panels = ["tau"]
@@ -465,10 +468,12 @@ def write_report(
                 axis = WRENCH_AXES[off + i]
                 if d.wrench_ref is not None and d.wrench_ref.shape[1] > off:
                     ax.plot(t, d.wrench_ref[:, off + i], color=f"C{i}", lw=1.5, alpha=0.45)
+                if ctrl is not None and ctrl.shape[1] > off:
+                    ax.plot(t, ctrl[:, off + i], color=f"C{i}", lw=0.8, ls=":")
                 est = np.where(d.wrench_ok, d.wrench[:, off + i], np.nan)
                 ax.plot(t, est, color=f"C{i}", lw=0.8, ls="--", label=axis)
             unit = "N" if kind == "force" else "N·m"
-            ref = "" if d.wrench_ref is None else "\n(solid reference, dashed est.)"
+            ref = "" if d.wrench_ref is None else "\n(solid ref., dashed est., dotted ctrl.)"
             ax.set_ylabel(f"contact {kind} [{unit}]{ref}", fontsize=8)
             ax.legend(**_LEGEND)
         elif kind == "wrench_err" and d.wrench is not None and d.wrench_ref is not None:

@@ -43,6 +43,15 @@ Mapping format (TOML, ``format = "forcesense-bag-mapping"``, ``version = 1``)::
     clock_offset = 0.0                             # [s], added to this topic's times
     required = false                               # a missing topic is skipped, not an error
 
+    [mounts.ft]                                    # optional: where a wrench topic sits
+    parent = "tool0"                               # a frame of the robot's URDF
+    rotation = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]   # R_parent_sensor (det ±1)
+    translation = [0.0, 0.0, 0.0]                  # [m]
+    sign = 1                                       # -1: the topic holds the reaction
+
+A mount (:mod:`forcesense.io.logs.mount`) puts a wrench topic into forcesense's convention
+(the wrench the environment applies, ``parent`` axes); ``read_bag`` applies the F/T topic's.
+
 Other topic keys: ``interpolation`` (``linear``, ``nearest``, ``previous``), ``fields`` (a
 table ``{stream = "field path"}`` for types other than JointState and WrenchStamped, a leading
 ``-`` negates: ``fields = {q = "q", tau = "tau_J"}``). Unknown keys are errors.
@@ -59,6 +68,7 @@ from typing import Any
 
 from forcesense.errors import InputError
 from forcesense.io.bags.types import normalize_type
+from forcesense.io.logs.mount import WrenchMount
 from forcesense.io.logs.spec import WRENCH_KINDS, StreamSpec
 from forcesense.io.schema import (
     BOOL,
@@ -212,6 +222,7 @@ class BagMapping:
         joint_map: renames the bag's joint names to the model's (``{bag: model}``).
         robot: the robot's name. time: default time source of the topics.
         name, description: free text. metadata: free-form provenance.
+        mounts: ``{wrench topic key: WrenchMount}`` (TOML ``[mounts.<key>]``).
     """
 
     topics: tuple[TopicSpec, ...]
@@ -223,9 +234,16 @@ class BagMapping:
     name: str = ""
     description: str = ""
     metadata: dict[str, Any] = field(default_factory=dict)
+    mounts: dict[str, WrenchMount] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "topics", tuple(self.topics))
+        object.__setattr__(self, "mounts", dict(self.mounts))
+        for key in self.mounts:  # (the message type says which topic is a wrench)
+            if key not in [t.name for t in self.topics]:
+                raise InputError(f"[mounts.{key}]: a mount is for a wrench topic; the "
+                                 f"mapping's topics are {[t.name for t in self.topics]}",
+                                 field=f"mounts.{key}")  # fmt: skip
         object.__setattr__(self, "joint_names", tuple(str(j) for j in self.joint_names))
         object.__setattr__(self, "joint_map", {str(k): str(v) for k, v in self.joint_map.items()})
         object.__setattr__(self, "metadata", dict(self.metadata))
@@ -283,12 +301,14 @@ class BagMapping:
             if getattr(self, key):
                 out[key] = dict(getattr(self, key))
         out["topics"] = topics
+        if self.mounts:
+            out["mounts"] = {k: m.to_dict() for k, m in self.mounts.items()}
         return out
 
     def to_toml(self) -> str:
         """The mapping as TOML text (round-trips through :func:`read_bag_mapping_toml`)."""
         d = self.to_dict()
-        tables = ("topics", "joint_map", "metadata")
+        tables = ("topics", "joint_map", "metadata", "mounts")
         lines = [f"{k} = {toml_value(v)}" for k, v in d.items() if k not in tables]
         for key in ("joint_map", "metadata"):
             if key in d:
@@ -302,12 +322,15 @@ class BagMapping:
                     lines.append(f"fields = {{{inner}}}")
                 else:
                     lines.append(f"{k} = {toml_value(v)}")
+        for name, mnt in d.get("mounts", {}).items():
+            lines += ["", f"[mounts.{toml_key(name)}]"]
+            lines += [f"{k} = {toml_value(v)}" for k, v in mnt.items()]
         return "\n".join(lines) + "\n"
 
 
 _TOP_KEYS = {
     "format", "version", "name", "description", "robot", "joint_names", "reference", "time",
-    "joint_map", "topics", "metadata",
+    "joint_map", "topics", "metadata", "mounts",
 }  # fmt: skip
 _TOPIC_KEYS = {f.name for f in fields(TopicSpec)} - {"name"}
 _TOPIC_STR = ("topic", "type", "time", "interpolation", "effort", "position_unit",
@@ -348,6 +371,10 @@ def bag_mapping_from_dict(d: Mapping[str, Any], *, source: str = "mapping") -> B
         where = f"{source}: [topics.{name}]"
         check_table(raw, where, "a topic", _TOPIC_KEYS, required=("topic",), field=str(name))
         specs.append(TopicSpec(name=str(name), **check_values(raw, _TOPIC_KINDS, where)))
+    mounts = top.get("mounts", {})
+    if not isinstance(mounts, Mapping):
+        raise InputError(f"{source}: give a [mounts.<topic>] table per mounted wrench topic",
+                         field="mounts")  # fmt: skip
     return BagMapping(
         tuple(specs),
         reference=top.get("reference"),
@@ -358,6 +385,9 @@ def bag_mapping_from_dict(d: Mapping[str, Any], *, source: str = "mapping") -> B
         name=top.get("name", ""),
         description=top.get("description", ""),
         metadata=top.get("metadata", {}),
+        mounts={
+            str(k): WrenchMount.from_dict(v, f"{source}: [mounts.{k}]") for k, v in mounts.items()
+        },
     )
 
 

@@ -86,6 +86,7 @@ from forcesense.io.bags.load import load_bag
 from forcesense.io.bags.mapping import BagMapping
 from forcesense.io.bags.source import bag_files, open_source
 from forcesense.io.bags.types import typestore
+from forcesense.io.logs.mount import mount_recording
 from forcesense.recording import Recording
 
 if TYPE_CHECKING:
@@ -116,6 +117,9 @@ def read_bag(
     recording's ``metadata["bag"]`` holds the path, ``t0_ns``, per topic what reading found
     (time source, counts, frames, the bag's joint names), the gaps and any damage.
 
+    The mapping's mount of the F/T topic (``[mounts.<key>]``) puts its wrench into the mount's
+    parent frame and forcesense's sign (:mod:`forcesense.io.logs.mount`).
+
     Raises:
         As :func:`load_bag` and :meth:`BagLog.to_recording`.
     """
@@ -129,7 +133,7 @@ def read_bag(
         strict=strict,
         extra_types=extra_types,
     )
-    return log.to_recording(
+    rec = log.to_recording(
         robot=getattr(robot, "name", None),
         streams=streams,
         offsets=offsets,
@@ -137,6 +141,10 @@ def read_bag(
         gap_factor=gap_factor,
         edge_tolerance=edge_tolerance,
     )
+    ft = [t.name for t in log.mapping.topics if t.kind == "wrench" and t.name in log.mapping.mounts]
+    if rec.wrench is not None and ft:  # the F/T topic's mount, at the edge
+        rec = mount_recording(rec, log.mapping.mounts[ft[0]])
+    return rec
 
 
 def bag_topics(path: str | os.PathLike[str]) -> dict[str, tuple[str, int]]:

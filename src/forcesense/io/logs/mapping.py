@@ -43,6 +43,15 @@ Mapping format (TOML, ``format = "forcesense-log-mapping"``, ``version = 1``)::
     clock_offset = 0.0                             # [s], added after the start-time offset
     required = false                               # a missing file is skipped, not an error
 
+    [mounts.ft]                                    # optional: where a wrench stream sits
+    parent = "tool0"                               # a frame of the robot's URDF
+    rotation = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]   # R_parent_sensor (det ±1)
+    translation = [0.0, 0.0, 0.0]                  # [m]
+    sign = 1                                       # -1: the log holds the reaction
+
+A mount (:mod:`forcesense.io.logs.mount`) converts its wrench stream into forcesense's
+convention when read as a reference: the wrench the environment applies, in ``parent`` axes.
+
 Other stream keys: ``column_prefix`` (prepended to names and patterns; ``"*"``: any, as long
 as one matches), ``time_nsec_column``, ``scale`` (a number or one per column, multiplied
 after the unit factor), ``interpolation`` (``linear``, ``nearest`` or ``previous``),
@@ -61,7 +70,8 @@ from pathlib import Path
 from typing import Any
 
 from forcesense.errors import InputError
-from forcesense.io.logs.spec import JOINT_KINDS, StreamSpec
+from forcesense.io.logs.mount import WrenchMount
+from forcesense.io.logs.spec import JOINT_KINDS, WRENCH_KINDS, StreamSpec
 from forcesense.io.schema import (
     BOOL,
     INDEX_OR_NAME,
@@ -107,6 +117,8 @@ class LogMapping:
         robot: the robot's name (e.g. a bundled robot for :func:`~forcesense.robot.load_robot`).
         name: the mapping's name. description: free text.
         metadata: free-form provenance (layout source, licence, notes on frames and signs).
+        mounts: ``{wrench stream: WrenchMount}``: where a wrench stream sits on the robot and
+            its sign (:mod:`forcesense.io.logs.mount`; TOML ``[mounts.<stream>]``).
     """
 
     streams: tuple[StreamSpec, ...]
@@ -116,6 +128,7 @@ class LogMapping:
     name: str = ""
     description: str = ""
     metadata: dict[str, Any] = field(default_factory=dict)
+    mounts: dict[str, WrenchMount] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "streams", tuple(self.streams))
@@ -141,6 +154,13 @@ class LogMapping:
                 f"streams {joint} are joint signals: give joint_names", field="joint_names"
             )
         object.__setattr__(self, "metadata", dict(self.metadata))
+        object.__setattr__(self, "mounts", dict(self.mounts))
+        for key in self.mounts:
+            if key not in names or self.stream(key).kind not in WRENCH_KINDS:
+                wrenches = [s.name for s in self.streams if s.kind in WRENCH_KINDS]
+                raise InputError(f"[mounts.{key}]: a mount is for a wrench stream; the "
+                                 f"mapping's wrench streams are {wrenches}",
+                                 field=f"mounts.{key}")  # fmt: skip
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -198,12 +218,18 @@ class LogMapping:
         if self.metadata:
             out["metadata"] = dict(self.metadata)
         out["streams"] = streams
+        if self.mounts:
+            out["mounts"] = {k: m.to_dict() for k, m in self.mounts.items()}
         return out
 
     def to_toml(self) -> str:
         """The mapping as TOML text (round-trips through :func:`read_mapping_toml`)."""
         d = self.to_dict()
-        lines = [f"{k} = {toml_value(v)}" for k, v in d.items() if k not in ("streams", "metadata")]
+        lines = [
+            f"{k} = {toml_value(v)}"
+            for k, v in d.items()
+            if k not in ("streams", "metadata", "mounts")
+        ]
         if "metadata" in d:
             lines += ["", "[metadata]"] + [
                 f"{toml_key(k)} = {toml_value(v)}" for k, v in d["metadata"].items()
@@ -211,12 +237,15 @@ class LogMapping:
         for name, s in d["streams"].items():
             lines += ["", f"[streams.{toml_key(name)}]"]
             lines += [f"{k} = {toml_value(v)}" for k, v in s.items()]
+        for name, mnt in d.get("mounts", {}).items():
+            lines += ["", f"[mounts.{toml_key(name)}]"]
+            lines += [f"{k} = {toml_value(v)}" for k, v in mnt.items()]
         return "\n".join(lines) + "\n"
 
 
 _TOP_KEYS = {
     "format", "version", "name", "description", "robot", "joint_names", "reference",
-    "defaults", "streams", "metadata",
+    "defaults", "streams", "metadata", "mounts",
 }  # fmt: skip
 _STREAM_KEYS = {f.name for f in fields(StreamSpec)} - {"name"}
 
@@ -279,6 +308,10 @@ def mapping_from_dict(d: Mapping[str, Any], *, source: str = "mapping") -> LogMa
         kw = check_table({**defaults, **raw}, where, "a stream", _STREAM_KEYS,
                          required=("file", "kind"), field=str(name))  # fmt: skip
         specs.append(StreamSpec(name=str(name), **check_values(kw, _STREAM_KINDS, where)))
+    mounts = top.get("mounts", {})
+    if not isinstance(mounts, Mapping):
+        raise InputError(f"{source}: give a [mounts.<stream>] table per mounted wrench stream",
+                         field="mounts")  # fmt: skip
     return LogMapping(
         tuple(specs),
         reference=top.get("reference", specs[0].name),
@@ -287,6 +320,9 @@ def mapping_from_dict(d: Mapping[str, Any], *, source: str = "mapping") -> LogMa
         name=top.get("name", ""),
         description=top.get("description", ""),
         metadata=top.get("metadata", {}),
+        mounts={
+            str(k): WrenchMount.from_dict(v, f"{source}: [mounts.{k}]") for k, v in mounts.items()
+        },
     )
 
 

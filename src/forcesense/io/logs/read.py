@@ -52,6 +52,7 @@ from typing import Any
 from forcesense.io.logs.align import align_streams
 from forcesense.io.logs.load import load_log
 from forcesense.io.logs.mapping import LogMapping, resolve_mapping
+from forcesense.io.logs.mount import mount_recording
 from forcesense.recording import Recording
 
 __all__ = ["read_log"]
@@ -71,7 +72,8 @@ def read_log(
 
     :func:`~forcesense.io.logs.load.load_log`, then
     :func:`~forcesense.io.logs.align.align_streams` onto the reference stream's stamps, then
-    ``AlignedLog.to_recording``.
+    ``AlignedLog.to_recording``; the mapping's mount of the F/T stream
+    (:mod:`forcesense.io.logs.mount`) puts the reading in its parent frame and our sign.
 
     Args:
         path: the log file (single-file layouts) or folder.
@@ -94,9 +96,13 @@ def read_log(
     aligned = align_streams(s, reference=m.reference, **align)
     if dq_from_q is None:
         dq_from_q = not any(spec.kind == "dq" for spec in m.streams)
-    return aligned.to_recording(
+    rec = aligned.to_recording(
         m.joint_names,
         robot=m.robot if robot is None else robot,
         dq_from_q=dq_from_q,
         metadata={"mapping": m.name, "source": os.fspath(path), **dict(metadata or {})},
     )
+    ft = [s.name for s in m.streams if s.kind == "wrench" and s.name in aligned.values]
+    if rec.wrench is not None and ft and ft[0] in m.mounts:  # the F/T mount: at the edge
+        rec = mount_recording(rec, m.mounts[ft[0]])
+    return rec

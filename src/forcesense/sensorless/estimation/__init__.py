@@ -4,7 +4,8 @@ One estimator interface, the :class:`TorqueEstimator` protocol (``update(sample)
 ``run(recording)``), which every consumer takes; the model-based estimators serve it through
 their base class :class:`ExternalTorqueEstimator` (the momentum observer and the
 inverse-dynamics residual), the learned ones through ``forcesense.learned``. Inputs turn
-measured torques or motor currents into the joint torque the model compares with (units SI,
+measured torques or motor currents into the joint torque the model compares with; the
+:class:`SensorlessTare` removes the model's slowly varying error at rest (units SI,
 conventions in ``docs/conventions.md``).
 """
 
@@ -18,6 +19,10 @@ from forcesense.sensorless.estimation.filters import (
     FilteredDerivative,
     LowPass,
     noise_gain,
+)
+from forcesense.sensorless.estimation.friction_state import (
+    FRICTION_MODES,
+    StandstillFriction,
 )
 from forcesense.sensorless.estimation.inputs import (
     OUT_OF_RANGE_POLICIES,
@@ -42,11 +47,16 @@ from forcesense.sensorless.estimation.samples import (
     joint_state,
     samples_of,
 )
+from forcesense.sensorless.estimation.tare import (
+    SensorlessTare,
+    TareSettings,
+)
 
 __all__ = [
     "ExternalTorqueEstimate",
     "ExternalTorqueEstimator",
     "ExternalTorqueSeries",
+    "FRICTION_MODES",
     "FilteredDerivative",
     "InverseDynamicsResidual",
     "JointSample",
@@ -55,6 +65,9 @@ __all__ = [
     "LowPass",
     "MomentumObserver",
     "OUT_OF_RANGE_POLICIES",
+    "StandstillFriction",
+    "SensorlessTare",
+    "TareSettings",
     "TimeStampError",
     "TorqueEstimator",
     "TorqueRangeError",

@@ -101,6 +101,7 @@ class ExternalTorqueEstimator(ABC):
         self.gap_factor = float(gap_factor)
         self.last_out_of_range = False
         self._std_data = robot.model.createData()
+        self._fstate = self.inputs.friction_state()  # None unless friction="band"/"stick"
         self._factors: tuple[FloatArray | float, FloatArray | float] = (0.0, 0.0)
         self._factors_h = -1.0
         self._reset_clock()
@@ -162,6 +163,8 @@ class ExternalTorqueEstimator(ABC):
         """Start afresh: the next sample is treated as the first one."""
         self._reset_clock()
         self._reset_state()
+        if self._fstate is not None:
+            self._fstate.reset()
 
     @property
     def nominal_period(self) -> float | None:
@@ -249,6 +252,7 @@ class ExternalTorqueEstimator(ABC):
         if not 0.0 < h < math.inf:  # first sample, NaN/Inf or non-increasing time
             h = self._first_or_refuse(t, h)
         gap = h > self._gap_limit
+        self._q_now = q
         tau_ext, std = self._advance(h, q, dq, raw)
         self._t_prev = t
         if self._learning:
@@ -258,23 +262,47 @@ class ExternalTorqueEstimator(ABC):
     # ----------------------------------------------------------------------------- helpers
     def _torque(self, raw: FloatArray, dq: FloatArray) -> FloatArray:
         """τ from the signal (see :class:`JointTorqueInput`), range-checked."""
-        inputs = self.inputs
-        tau = raw if inputs.signal == "tau" else inputs.torque(raw, dq)
+        inputs, fstate = self.inputs, self._fstate
+        if fstate is not None:
+            tau = fstate.propose(raw, self._q_now, dq)
+        else:
+            tau = raw if inputs.signal == "tau" else inputs.torque(raw, dq)
         x = tau * inputs.inv_limit  # ‖τ/limit‖ < 1 ⇒ every |τ_j| < limit_j: the cheap test
         self.last_out_of_range = not (x.dot(x) < 1.0 or inputs.in_range(tau, self._t_next))
+        if fstate is not None:
+            fstate.accept()
         return tau
 
     def _reset_std(self) -> None:
+        self._fstd: FloatArray | None = None
         self._std: FloatArray | None = None
         self._std_h = -1.0
         self._std_count = 0
 
     def _noise_std(self, q: FloatArray, h: float) -> FloatArray | None:
-        """The std to report: :meth:`predicted_std` at the nominal period, cached.
+        """The std to report: the noise std with the friction std added in quadrature.
 
-        None when no noise level was given; recomputed when the period estimate changes and,
-        with velocity noise (its weight M(q) moves with q), every ``STD_REFRESH`` samples.
+        The noise part is :meth:`predicted_std` at the nominal period, cached: recomputed when
+        the period estimate changes and, with velocity noise (its weight M(q) moves with q),
+        every ``STD_REFRESH`` samples. The friction part (``friction="band"``/``"stick"``) is
+        low-passed (see ``friction_state``). None with neither a noise level nor a friction
+        band.
         """
+        noise = self._cached_noise_std(q, h)
+        fstate = self._fstate
+        if fstate is None:
+            return noise
+        # the friction error is slow: it reaches τ_ext through the estimator's own low-pass, so
+        # its std does too (exact for an error constant over the filter's memory)
+        if h > 0.0 and self._fstd is not None:
+            a = math.exp(-h / max(self.settle_time / 3.0, h))
+            self._fstd = a * self._fstd + (1.0 - a) * fstate.std
+        else:
+            self._fstd = fstate.std.copy()
+        f = self._fstd
+        return f.copy() if noise is None else np.sqrt(noise * noise + f * f)
+
+    def _cached_noise_std(self, q: FloatArray, h: float) -> FloatArray | None:
         if self.inputs.noise_std is None and self.velocity_noise is None:
             return None
         h_nom = self.nominal_period or h

@@ -6,7 +6,10 @@
 * **measured torques** (``drive=None``): τ = ``sample.tau`` (link-side torque sensors);
 * **motor currents** through a :class:`~forcesense.robot.drive.DriveModel`:
   τ = k·i − τ_f(q̇), friction compensated (the same law as ``DriveModel.joint_torque``, with the
-  constants bound once for the per-sample call).
+  constants bound once for the per-sample call). ``friction="band"`` or ``"stick"`` (opt-in)
+  adds friction at standstill: the static band in the estimate's std and, with ``"stick"``, a
+  per-joint stick state that corrects the rest friction
+  (:mod:`~forcesense.sensorless.estimation.friction_state`).
 
 A **known payload** (:class:`KnownPayload`: a mass at a point of a frame, e.g. a tool) is a known
 external wrench, its weight W = [m·g_world; 0] at its centre of mass, with joint torque
@@ -37,6 +40,11 @@ from forcesense._validate import FloatArray, as_float_array, positive
 from forcesense.errors import InputError, NonFiniteError, ShapeError
 from forcesense.robot.drive import DriveModel
 from forcesense.robot.model import RobotModel
+from forcesense.sensorless.estimation.friction_state import (
+    DEFAULT_PRESLIDING,
+    FRICTION_MODES,
+    StandstillFriction,
+)
 from forcesense.sensorless.estimation.samples import JointSample
 
 __all__ = ["OUT_OF_RANGE_POLICIES", "JointTorqueInput", "KnownPayload", "TorqueRangeError"]
@@ -121,9 +129,16 @@ class JointTorqueInput:
         out_of_range: ``"flag"`` (estimate marked invalid) or ``"raise"``.
         torque_noise: std of the measured torques [N·m] (scalar or (nv,)), for the std of τ_ext.
         current_noise: std of the currents [A] (scalar or (nv,)), used with ``drive``.
+        friction: the friction model at standstill, one of ``FRICTION_MODES``: ``"smooth"``
+            (the drive's smooth sign, no friction in the std), ``"band"`` (plus the static
+            band in the std) or ``"stick"`` (plus a stick state per joint); the last two need
+            ``drive`` (:mod:`~forcesense.sensorless.estimation.friction_state`).
+        presliding: with ``friction="stick"``, the displacement [rad] over which friction
+            builds up from rest to the sliding model (default 2e-3 rad, about 7 arcmin).
 
     Raises:
-        InputError: a drive whose joints differ from the robot's, a bad policy or margin.
+        InputError: a drive whose joints differ from the robot's, a bad policy or margin, a
+            friction mode that is unknown or needs a drive.
     """
 
     def __init__(
@@ -136,8 +151,22 @@ class JointTorqueInput:
         out_of_range: str = "flag",
         torque_noise: ArrayLike | None = None,
         current_noise: ArrayLike | None = None,
+        friction: str = "smooth",
+        presliding: float = DEFAULT_PRESLIDING,
     ) -> None:
         nv = robot.nv
+        if friction not in FRICTION_MODES:
+            raise InputError(
+                f"friction must be one of {FRICTION_MODES}, got {friction!r}", field="friction"
+            )
+        if friction != "smooth" and drive is None:
+            raise InputError(
+                f"friction={friction!r} models the drive's friction at standstill: give a "
+                "DriveModel (drive=...), or friction='smooth' for measured torques",
+                field="friction",
+            )
+        self.friction = friction
+        self.presliding = positive(presliding, "presliding", unit="rad")
         self.robot, self.nv, self.joint_names = robot, nv, robot.joint_names
         if out_of_range not in OUT_OF_RANGE_POLICIES:
             raise InputError(
@@ -171,6 +200,12 @@ class JointTorqueInput:
         if drive.stribeck is not None and drive.v_stribeck is not None:
             strib = (drive.stribeck - drive.coulomb, -1.0 / drive.v_stribeck**2)
         return _Friction(drive.gains, drive.coulomb, drive.viscous, 1.0 / drive.v_eps, strib)
+
+    def friction_state(self) -> StandstillFriction | None:
+        """A fresh friction state for one estimator (None with ``friction="smooth"``)."""
+        if self.friction == "smooth" or self.drive is None:
+            return None
+        return StandstillFriction(self.drive, self.friction, presliding=self.presliding)
 
     # ------------------------------------------------------------------------- per sample
     def arrays(self, sample: JointSample) -> tuple[FloatArray, FloatArray, FloatArray]:

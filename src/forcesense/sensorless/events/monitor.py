@@ -16,6 +16,12 @@ checked once for all three; any other estimator gets the sample through its ``up
 the same per-sample path for a model-based estimator, else through the estimator's ``run``
 (its batch path, equal to its ``update`` loop) and then the wrench and the detector per sample.
 
+With a :class:`~forcesense.sensorless.estimation.tare.SensorlessTare` (``tare=``), the estimate
+is corrected for the model's slowly varying error before the wrench and the detector see it:
+:meth:`ContactMonitor.tare` tares on the recent samples, an automatic tare happens at quiet
+intervals while the detector (if any) reports no contact, and a tare on an interval (t0, t1) is
+applied from the start by :meth:`ContactMonitor.run` (from t1 on, blended, in :meth:`update`).
+
 The collision detector's hooks (``on_collision``, ``on_release``, ``identify``) run from inside
 :meth:`ContactMonitor.update`, so a reaction (stop, retract, comply) happens in the same control
 cycle as the detection.
@@ -25,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -42,6 +48,7 @@ from forcesense.sensorless.estimation.samples import (
     joint_state,
     samples_of,
 )
+from forcesense.sensorless.estimation.tare import SensorlessTare
 from forcesense.sensorless.events.collision import CollisionDetector
 from forcesense.sensorless.events.reports import CollisionEvent, CollisionState
 
@@ -93,6 +100,7 @@ class ContactMonitor:
             :class:`~forcesense.sensorless.estimation.protocol.TorqueEstimator`.
         contact: the wrench at a fixed link point, or None.
         detector: collision detection, or None.
+        tare: the sensorless tare of τ̂_ext (manual, automatic or on an interval), or None.
 
     Raises:
         InputError: an estimator that does not serve the protocol; the parts were built for
@@ -105,6 +113,7 @@ class ContactMonitor:
         *,
         contact: ContactWrenchEstimator | None = None,
         detector: CollisionDetector | None = None,
+        tare: SensorlessTare | None = None,
     ) -> None:
         if not isinstance(estimator, TorqueEstimator):
             raise InputError(
@@ -114,7 +123,7 @@ class ContactMonitor:
                 field="estimator",
             )
         names = tuple(estimator.joint_names)
-        for what, part in (("contact", contact), ("detector", detector)):
+        for what, part in (("contact", contact), ("detector", detector), ("tare", tare)):
             if part is not None and part.robot.joint_names != names:
                 raise InputError(
                     f"the {what} was built for joints {part.robot.joint_names}, the estimator "
@@ -122,6 +131,7 @@ class ContactMonitor:
                     field=what,
                 )
         self.estimator, self.contact, self.detector = estimator, contact, detector
+        self.tare_model = tare
         self._shape = (estimator.nv,)
         # the model-based estimators share their checked arrays (one check for all three parts)
         self._fast = estimator if isinstance(estimator, ExternalTorqueEstimator) else None
@@ -131,6 +141,21 @@ class ContactMonitor:
         self.estimator.reset()
         if self.detector is not None:
             self.detector.reset()
+        if self.tare_model is not None:
+            self.tare_model.reset()
+
+    def tare(self) -> None:
+        """Tare τ̂_ext now on the recent samples (call it at rest, without contact).
+
+        Raises:
+            InputError: the monitor has no tare (pass ``tare=SensorlessTare(robot)``), or no
+                valid sample yet.
+        """
+        if self.tare_model is None:
+            raise InputError("this monitor has no tare: build it with "
+                             "ContactMonitor(..., tare=SensorlessTare(robot))",
+                             field="tare")  # fmt: skip
+        self.tare_model.tare()
 
     def update(self, sample: JointSample) -> MonitorState:
         """Process one sample: estimate τ_ext, then the wrench, then detect.
@@ -157,7 +182,20 @@ class ContactMonitor:
     def _generic(self, sample: JointSample) -> MonitorState:
         """:meth:`update` for an estimator other than a model-based one."""
         q, dq, ddq = joint_state(sample, self.estimator.nv)  # before the estimator's state moves
-        return self._parts(self.estimator.update(sample), q, dq, ddq)
+        return self._parts(self._tared(self.estimator.update(sample), q, dq), q, dq, ddq)
+
+    def _tared(self, e: ExternalTorqueEstimate, q: FloatArray,
+               dq: FloatArray) -> ExternalTorqueEstimate:  # fmt: skip
+        """The estimate with the tare's offset taken off (itself without a tare)."""
+        tm = self.tare_model
+        if tm is None:
+            return e
+        tau = as_float_array(e.tau_ext, "estimate.tau_ext", shape=self._shape, finite=False)
+        valid = bool(e.valid) and math.isfinite(tau.dot(tau))
+        contact = self.detector is not None and self.detector._active is not None
+        out = tm.correct(float(e.t), q, dq, tau, valid, contact) if valid else tau
+        out.setflags(write=False)
+        return ExternalTorqueEstimate(e.t, out, e.std, e.gap, e.valid)
 
     def _parts(self, e: ExternalTorqueEstimate, q: FloatArray, dq: FloatArray,
                ddq: FloatArray | None) -> MonitorState:  # fmt: skip
@@ -177,6 +215,11 @@ class ContactMonitor:
     def _step(self, t: float, q: FloatArray, dq: FloatArray, raw: FloatArray,
               ddq: FloatArray | None) -> MonitorState:  # fmt: skip
         tau, std, gap, valid = self._fast._step(t, q, dq, raw)  # type: ignore[union-attr]
+        tm = self.tare_model
+        if tm is not None:
+            contact = self.detector is not None and self.detector._active is not None
+            tau = tm.correct(t, q, dq, tau, bool(valid), contact)
+            tau.setflags(write=False)
         estimate = ExternalTorqueEstimate(t, tau, std, gap, valid)
         return self._downstream(estimate, t, q, dq, ddq, tau, std, valid)
 
@@ -222,6 +265,15 @@ class ContactMonitor:
                 raise InputError(f"{type(self.estimator).__name__}.run gave {len(series)} "
                                  f"estimates of joints {series.joint_names} for {n} samples "
                                  f"of {names}", field="estimator")  # fmt: skip
+        tm = self.tare_model
+        if tm is not None and tm.settings.interval is not None:  # offline: tared from the start
+            raw = series
+            if raw is None:  # the estimates up to the interval's end, then a fresh start
+                stop = int(np.searchsorted(rec.t, tm.settings.interval[1], side="right"))
+                raw = self.estimator.run(rec.slice(0, min(stop + 1, n)))  # one past t1
+                self.estimator.reset()
+            m = len(raw)
+            tm.tare_interval(rec.t[:m], rec.q[:m], raw.tau_ext, raw.valid)
         tau_ext, std = np.zeros((n, nv)), np.full((n, nv), np.nan)
         flags = np.zeros((n, 3), dtype=bool)
         wrench = None if self.contact is None else np.full((n, 6), np.nan)
@@ -243,7 +295,9 @@ class ContactMonitor:
                     std[k], has_std = e.std, True
                 flags[k] = e.gap, e.valid, est.last_out_of_range
             elif series is not None:  # the recording's arrays are checked: q, q̇, q̈ need no copies
-                st = self._parts(series.estimate(k), s.q, s.dq, s.ddq)
+                st = self._parts(self._tared(series.estimate(k), s.q, s.dq), s.q, s.dq, s.ddq)
+                if tm is not None:
+                    tau_ext[k] = st.estimate.tau_ext
             if st.wrench is not None and wrench is not None and w_ok is not None:
                 wrench[k], w_ok[k] = st.wrench.vector, st.wrench.valid
             if st.collision is not None and detected is not None and level is not None:
@@ -255,6 +309,8 @@ class ContactMonitor:
             events.append(self.detector._final(None))
         if progress is not None:
             progress(n, n)
+        if series is not None and tm is not None:  # the estimator's series, tared
+            series = replace(series, tau_ext=tau_ext)
         if series is None:
             series = ExternalTorqueSeries(
                 rec.t.copy(), tau_ext, std if has_std else None, flags[:, 0].copy(),
