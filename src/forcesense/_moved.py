@@ -11,7 +11,7 @@ from __future__ import annotations
 import importlib.abc
 import importlib.machinery
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from types import ModuleType
 
 _S = "forcesense.sensorless."
@@ -78,6 +78,22 @@ def install() -> None:
     """Put the finder first on :data:`sys.meta_path` (once)."""
     if not any(isinstance(f, _MovedFinder) for f in sys.meta_path):
         sys.meta_path.insert(0, _MovedFinder())
+
+
+def renamed_names(module: str, renamed: dict[str, str]) -> Callable[[str], object]:
+    """A module ``__getattr__`` that names the new name of every key of ``renamed``.
+
+    Use as ``__getattr__ = renamed_names(__name__, {"old": "new"})`` in a module whose names
+    were renamed or moved (``new`` a name or a full path); other unknown names raise
+    ``AttributeError`` as usual.
+    """
+
+    def __getattr__(name: str) -> object:
+        if name in renamed:
+            raise moved_name(module, name, renamed)
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+
+    return __getattr__
 
 
 def moved_name(module: str, name: str, renamed: dict[str, str]) -> ImportError:

@@ -17,7 +17,7 @@ share, :mod:`.schema` for the checks of the TOML mapping formats, and :mod:`.rea
 readers of bundled public datasets. ``load_recording`` (0.1) is now :func:`read_log`.
 """
 
-from forcesense._moved import moved_name
+from forcesense._moved import renamed_names
 from forcesense.io.bags import (
     BagMapping,
     bag_topics,
@@ -61,9 +61,4 @@ __all__ = [
 
 _RENAMED = {"load_recording": "read_log"}
 
-
-def __getattr__(name: str) -> object:
-    """``load_recording`` (0.1) was renamed ``read_log``: say so."""
-    if name in _RENAMED:
-        raise moved_name(__name__, name, _RENAMED)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = renamed_names(__name__, _RENAMED)

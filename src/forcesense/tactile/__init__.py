@@ -28,9 +28,7 @@ Units: SI (pressure [Pa], force [N], length [m]); a wrench is the one the enviro
 to the link (``docs/conventions.md``).
 """
 
-from typing import Any
-
-from forcesense._moved import moved_name
+from forcesense._moved import renamed_names
 from forcesense.tactile.array import (
     ArrayProcessor,
     Contact,
@@ -67,8 +65,4 @@ __all__ = [
 
 _RENAMED = {"ContactTracker": "TaxelContactTracker"}  # renamed in 0.2.0: old → new
 
-
-def __getattr__(name: str) -> Any:
-    if name in _RENAMED:
-        raise moved_name(__name__, name, _RENAMED)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = renamed_names(__name__, _RENAMED)

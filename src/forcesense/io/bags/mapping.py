@@ -68,7 +68,7 @@ from typing import Any
 
 from forcesense.errors import InputError
 from forcesense.io.bags.types import normalize_type
-from forcesense.io.logs.mount import WrenchMount
+from forcesense.io.logs.mount import WrenchMount, mounts_from_dict
 from forcesense.io.logs.spec import WRENCH_KINDS, StreamSpec
 from forcesense.io.schema import (
     BOOL,
@@ -371,10 +371,6 @@ def bag_mapping_from_dict(d: Mapping[str, Any], *, source: str = "mapping") -> B
         where = f"{source}: [topics.{name}]"
         check_table(raw, where, "a topic", _TOPIC_KEYS, required=("topic",), field=str(name))
         specs.append(TopicSpec(name=str(name), **check_values(raw, _TOPIC_KINDS, where)))
-    mounts = top.get("mounts", {})
-    if not isinstance(mounts, Mapping):
-        raise InputError(f"{source}: give a [mounts.<topic>] table per mounted wrench topic",
-                         field="mounts")  # fmt: skip
     return BagMapping(
         tuple(specs),
         reference=top.get("reference"),
@@ -385,9 +381,7 @@ def bag_mapping_from_dict(d: Mapping[str, Any], *, source: str = "mapping") -> B
         name=top.get("name", ""),
         description=top.get("description", ""),
         metadata=top.get("metadata", {}),
-        mounts={
-            str(k): WrenchMount.from_dict(v, f"{source}: [mounts.{k}]") for k, v in mounts.items()
-        },
+        mounts=mounts_from_dict(top.get("mounts", {}), source, "topic"),
     )
 
 

@@ -11,7 +11,7 @@ public names for their siblings, imported from their modules. ``load_recording``
 
 from __future__ import annotations
 
-from forcesense._moved import moved_name
+from forcesense._moved import renamed_names
 from forcesense.io.logs.align import AlignedLog, align_streams
 from forcesense.io.logs.clock import ClockOffset, estimate_clock_offset, stream_feature
 from forcesense.io.logs.load import load_log
@@ -72,9 +72,4 @@ __all__ = [
 
 _RENAMED = {"load_recording": "read_log"}
 
-
-def __getattr__(name: str) -> object:
-    """``load_recording`` (0.1) was renamed ``read_log``: say so."""
-    if name in _RENAMED:
-        raise moved_name(__name__, name, _RENAMED)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = renamed_names(__name__, _RENAMED)

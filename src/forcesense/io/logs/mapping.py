@@ -70,7 +70,7 @@ from pathlib import Path
 from typing import Any
 
 from forcesense.errors import InputError
-from forcesense.io.logs.mount import WrenchMount
+from forcesense.io.logs.mount import WrenchMount, mounts_from_dict
 from forcesense.io.logs.spec import JOINT_KINDS, WRENCH_KINDS, StreamSpec
 from forcesense.io.schema import (
     BOOL,
@@ -308,10 +308,6 @@ def mapping_from_dict(d: Mapping[str, Any], *, source: str = "mapping") -> LogMa
         kw = check_table({**defaults, **raw}, where, "a stream", _STREAM_KEYS,
                          required=("file", "kind"), field=str(name))  # fmt: skip
         specs.append(StreamSpec(name=str(name), **check_values(kw, _STREAM_KINDS, where)))
-    mounts = top.get("mounts", {})
-    if not isinstance(mounts, Mapping):
-        raise InputError(f"{source}: give a [mounts.<stream>] table per mounted wrench stream",
-                         field="mounts")  # fmt: skip
     return LogMapping(
         tuple(specs),
         reference=top.get("reference", specs[0].name),
@@ -320,9 +316,7 @@ def mapping_from_dict(d: Mapping[str, Any], *, source: str = "mapping") -> LogMa
         name=top.get("name", ""),
         description=top.get("description", ""),
         metadata=top.get("metadata", {}),
-        mounts={
-            str(k): WrenchMount.from_dict(v, f"{source}: [mounts.{k}]") for k, v in mounts.items()
-        },
+        mounts=mounts_from_dict(top.get("mounts", {}), source, "stream"),
     )
 
 

@@ -41,7 +41,7 @@ from forcesense._validate import FloatArray
 from forcesense.errors import InputError
 from forcesense.recording import Recording
 
-__all__ = ["MOUNT_KEYS", "WrenchMount", "mount_recording", "parse_mount"]
+__all__ = ["MOUNT_KEYS", "WrenchMount", "mount_recording", "mounts_from_dict", "parse_mount"]
 
 #: The keys of a mount table.
 MOUNT_KEYS = ("parent", "rotation", "translation", "sign")
@@ -148,6 +148,23 @@ class WrenchMount:
                              f"'tool0')", field=f"{where}.parent")  # fmt: skip
         kw: dict[str, Any] = {k: d[k] for k in ("rotation", "translation", "sign") if k in d}
         return cls(str(d["parent"]), where=where, **kw)
+
+
+def mounts_from_dict(mounts: Any, source: str, what: str) -> dict[str, WrenchMount]:
+    """The ``[mounts.<name>]`` tables of a mapping file, one :class:`WrenchMount` each.
+
+    Args:
+        mounts: the mapping's ``mounts`` value (a table of tables).
+        source: the file, for error messages.
+        what: what a mount's name refers to ("stream", "topic").
+
+    Raises:
+        InputError: ``mounts`` is not a table, or a mount is invalid (names the key).
+    """
+    if not isinstance(mounts, Mapping):
+        raise InputError(f"{source}: give a [mounts.<{what}>] table per mounted wrench {what}",
+                         field="mounts")  # fmt: skip
+    return {str(k): WrenchMount.from_dict(v, f"{source}: [mounts.{k}]") for k, v in mounts.items()}
 
 
 def parse_mount(text: str, where: str = "--ft-mount") -> WrenchMount:

@@ -10,7 +10,7 @@ the contact point on the link meshes (:mod:`.localization`, two contacts in
 
 from __future__ import annotations
 
-from forcesense._moved import moved_name
+from forcesense._moved import renamed_names
 from forcesense.sensorless.contact.localization import (
     DEFAULT_BASE_NOISE,
     DEFAULT_CLEARANCE,
@@ -111,8 +111,4 @@ _RENAMED = {
     "point_mesh_distance": "forcesense.robot.meshes.point_mesh_distance",
 }
 
-
-def __getattr__(name: str) -> object:
-    if name in _RENAMED:
-        raise moved_name(__name__, name, _RENAMED)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = renamed_names(__name__, _RENAMED)

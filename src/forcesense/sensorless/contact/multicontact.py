@@ -66,7 +66,7 @@ from types import MappingProxyType
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcesense._moved import moved_name
+from forcesense._moved import renamed_names
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError
 from forcesense.sensorless.contact.localization.localizer import ContactLocalizer
@@ -98,11 +98,7 @@ _SPREAD_CHI2 = 6.0  # χ² margin of the pairs that "fit about as well"
 _KEEP = 6  # best pairs carried from one alternation round to the next
 _RENAMED = {"ContactEstimate": "LocalizedContact"}
 
-
-def __getattr__(name: str) -> object:
-    if name in _RENAMED:
-        raise moved_name(__name__, name, _RENAMED)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = renamed_names(__name__, _RENAMED)
 
 
 @dataclass(frozen=True, eq=False)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forcesense._moved import moved_name
+from forcesense._moved import renamed_names
 from forcesense._validate import FloatArray, readonly
 from forcesense.errors import ObservabilityError
 
@@ -63,11 +63,7 @@ _MOVED = {
     "point_mesh_distance": "forcesense.robot.meshes.point_mesh_distance",
 }
 
-
-def __getattr__(name: str) -> object:
-    if name in _MOVED:
-        raise moved_name(__name__, name, _MOVED)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = renamed_names(__name__, _MOVED)
 
 
 def _fmt(v: FloatArray) -> str:

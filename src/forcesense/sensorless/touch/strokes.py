@@ -14,7 +14,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcesense._moved import moved_name
+from forcesense._moved import renamed_names
 from forcesense._validate import FloatArray, as_float_array, positive, readonly
 from forcesense.errors import InputError
 from forcesense.robot.meshes import LinkMesh, closest_points_on_mesh, outward_normal
@@ -33,11 +33,7 @@ _MOVED = {
     "sample_from_localization": "forcesense.sensorless.touch.samples.sample_from_localization",
 }
 
-
-def __getattr__(name: str) -> object:
-    if name in _MOVED:
-        raise moved_name(__name__, name, _MOVED)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = renamed_names(__name__, _MOVED)
 
 
 def _unit(v: ArrayLike, name: str) -> FloatArray:

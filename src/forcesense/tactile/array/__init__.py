@@ -9,9 +9,7 @@
   persistent ids and reports onset and release events.
 """
 
-from typing import Any
-
-from forcesense._moved import moved_name
+from forcesense._moved import renamed_names
 from forcesense.tactile.array.frame import ArrayProcessor, Contact, FrameResult, process_frame
 from forcesense.tactile.array.geometry import TaxelArray
 from forcesense.tactile.array.tracking import ContactEvent, TaxelContactTracker
@@ -28,8 +26,4 @@ __all__ = [
 
 _RENAMED = {"ContactTracker": "TaxelContactTracker"}  # renamed in 0.2.0: old → new
 
-
-def __getattr__(name: str) -> Any:
-    if name in _RENAMED:
-        raise moved_name(__name__, name, _RENAMED)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = renamed_names(__name__, _RENAMED)
