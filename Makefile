@@ -15,9 +15,15 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 
-$(STAMP): pyproject.toml Makefile | $(BIN)/python
+# The compiled core (setup.py) builds against this environment's Pinocchio, so its build
+# dependencies are installed here first and pip builds without isolation.
+BUILD_DEPS := "setuptools>=68" wheel "pybind11>=2.12" "cmeel-eigen>=3.4" "pin>=3.7"
+
+$(STAMP): pyproject.toml setup.py src/forcesense/_core/fast.cpp Makefile | $(BIN)/python
 	$(BIN)/python -m pip install -q "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install -q -e ".[dev,viz,sim,ros,scale,learn,bench]"
+	$(BIN)/python -m pip install -q $(BUILD_DEPS)
+	$(BIN)/python -m pip install -q --no-build-isolation -e ".[dev,viz,sim,ros,scale,learn,bench]"
+	@$(BIN)/python -c "import forcesense._core as c; print('forcesense core:', c.BACKEND, '-', c.BACKEND_REASON)"
 	@touch $(STAMP)
 
 demo: $(STAMP)
@@ -30,7 +36,7 @@ lint: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks examples
-	$(BIN)/python -m pytest
+	FORCESENSE_EXPECT_COMPILED=1 $(BIN)/python -m pytest
 
 bench: $(STAMP)
 	@set -e; for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b; done

@@ -124,6 +124,7 @@ class ExternalTorqueEstimator(ABC):
         self._std_data = robot.model.createData()
         self._tiny = np.full(robot.nv, 1e-300)
         self._fstate = self.inputs.friction_state()  # None unless friction="band"/"stick"
+        self._law = self.inputs.torque  # the drive's law (a compiled core may bind its own)
         self._factors: tuple[FloatArray | float, FloatArray | float] = (0.0, 0.0)
         self._factors_h = -1.0
         self._reset_clock()
@@ -251,31 +252,53 @@ class ExternalTorqueEstimator(ABC):
             InputError: the recording lacks the signal the inputs use (tau or current), or
                 what :meth:`update` raises.
         """
+        rec, raw = self._replay_inputs(recording)
+        out, stds, flags = self._replay(rec.t, rec.q, rec.dq, raw)
+        return self._series(rec, out, stds, flags)
+
+    def _replay_inputs(self, recording: Recording) -> tuple[Recording, FloatArray]:
+        """The recording in the robot's joint order and its signal, checked; the state reset."""
         rec = recording
         if rec.joint_names != self.joint_names:
             rec = rec.reordered(self.joint_names)
         check_plausible_recording(self.robot, rec.q, rec.dq, rec.t)  # before any state moves
         self.reset()
-        n, nv = len(rec), self.nv
         raw = rec.tau if self.inputs.signal == "tau" else rec.current
         if raw is None:
             self.inputs.check(float(rec.t[0]), rec.q[0], rec.dq[0], None)  # the clear message
+        return rec, raw  # type: ignore[return-value]
+
+    def _replay(
+        self, t: FloatArray, Q: FloatArray, DQ: FloatArray, RAW: FloatArray
+    ) -> tuple[list[FloatArray], list[FloatArray | None], list[tuple[bool, bool, bool]]]:
+        """Per-sample steps over arrays: the estimates, their stds and (gap, valid, range)."""
         out: list[FloatArray] = []
         stds: list[FloatArray | None] = []
         flags: list[tuple[bool, bool, bool]] = []
-        step, ts, Q, DQ, RAW = self._step, rec.t.tolist(), rec.q, rec.dq, raw
-        for tk, qk, dqk, rk in zip(ts, Q, DQ, RAW, strict=True):  # type: ignore[arg-type]
+        step = self._step
+        for tk, qk, dqk, rk in zip(t.tolist(), Q, DQ, RAW, strict=True):
             tau_k, sk, gap, valid = step(tk, qk, dqk, rk)
             out.append(tau_k)
             stds.append(sk)
             flags.append((gap, valid, self.last_out_of_range))
-        std = None
-        if any(x is not None for x in stds):
+        return out, stds, flags
+
+    def _series(
+        self,
+        rec: Recording,
+        out: list[FloatArray] | FloatArray,
+        stds: list[FloatArray | None] | FloatArray | None,
+        flags: list[tuple[bool, bool, bool]] | np.ndarray,
+    ) -> ExternalTorqueSeries:
+        """The series of a replay from its per-sample lists (or already stacked arrays)."""
+        n, nv = len(rec), self.nv
+        std = stds if isinstance(stds, np.ndarray) or stds is None else None
+        if isinstance(stds, list) and any(x is not None for x in stds):
             fill = np.full(nv, np.nan)
             std = np.array([fill if x is None else x for x in stds])
-        f = np.array(flags, dtype=bool).reshape(n, 3)
-        return ExternalTorqueSeries(rec.t.copy(), np.array(out).reshape(n, nv), std,
-                                    f[:, 0].copy(), f[:, 1].copy(), f[:, 2].copy(),
+        f = np.asarray(flags, dtype=bool).reshape(n, 3)
+        return ExternalTorqueSeries(rec.t.copy(), np.asarray(out, dtype=float).reshape(n, nv),
+                                    std, f[:, 0].copy(), f[:, 1].copy(), f[:, 2].copy(),
                                     self.joint_names)  # fmt: skip
 
     def _step(
@@ -339,7 +362,7 @@ class ExternalTorqueEstimator(ABC):
         if fstate is not None:
             tau = fstate.propose(raw, self._q_now, dq)
         else:
-            tau = raw if inputs.drive is None else inputs.torque(raw, dq)
+            tau = raw if inputs.drive is None else self._law(raw, dq)
         x = tau * inputs.inv_limit  # ‖τ/limit‖ < 1 ⇒ every |τ_j| < limit_j: the cheap test
         self.last_out_of_range = not (x.dot(x) < 1.0 or inputs.in_range(tau, self._t_next))
         return tau  # the friction state is committed by _step once the output is finite
@@ -383,13 +406,21 @@ class ExternalTorqueEstimator(ABC):
         self._std_count -= 1
         stale = self.velocity_noise is not None and self._std_count <= 0
         if self._std is None or stale or abs(h_nom - self._std_h) > 1e-6 * h_nom:
-            std = self._predicted_std(q, h_nom)
-            model = self.inputs.model_std
-            if model is not None:
-                std = np.sqrt(std * std + model * model)
-            std.setflags(write=False)
-            self._std, self._std_h, self._std_count = std, h_nom, STD_REFRESH
+            self._std, self._std_h, self._std_count = (
+                self._noise_level(q, h_nom),
+                h_nom,
+                STD_REFRESH,
+            )
         return self._std
+
+    def _noise_level(self, q: FloatArray, h_nom: float) -> FloatArray:
+        """The noise std at q (read-only): predicted, the model's std added in quadrature."""
+        std = self._predicted_std(q, h_nom)
+        model = self.inputs.model_std
+        if model is not None:
+            std = np.sqrt(std * std + model * model)
+        std.setflags(write=False)
+        return std
 
     def _reset_clock(self) -> None:
         self._t_prev = -math.inf

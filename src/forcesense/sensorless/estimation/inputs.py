@@ -323,6 +323,19 @@ class JointTorqueInput:
             strib = (drive.stribeck - drive.coulomb, -1.0 / drive.v_stribeck**2)
         return _Friction(drive.gains, drive.coulomb, drive.viscous, 1.0 / drive.v_eps, strib)
 
+    def drive_law(self) -> tuple[FloatArray, ...] | None:
+        """The drive's law as (gains, coulomb, viscous, [1/v_eps], f_s − f_c, −1/v_s²).
+
+        What :meth:`torque` computes, for a compiled core; the two Stribeck arrays are empty
+        without a Stribeck term. None without a drive.
+        """
+        fr = self._friction
+        if fr is None:
+            return None
+        empty = np.zeros(0)
+        strib = fr.stribeck if fr.stribeck is not None else (empty, empty)
+        return (fr.gains, fr.coulomb, fr.viscous, np.array([fr.inv_eps]), *strib)
+
     def friction_state(self) -> StandstillFriction | None:
         """A fresh friction state for one estimator (None with ``friction="smooth"``)."""
         if self.friction == "smooth" or self.drive is None:

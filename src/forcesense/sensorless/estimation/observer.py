@@ -41,15 +41,29 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from forcesense._core import default_threads, observer_core
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError, ShapeError
+from forcesense.recording import Recording
 from forcesense.robot.model import RobotModel
-from forcesense.sensorless.estimation.estimator import ExternalTorqueEstimator
+from forcesense.sensorless.estimation.estimator import (
+    N_PERIOD,
+    STD_REFRESH,
+    ExternalTorqueEstimator,
+)
 from forcesense.sensorless.estimation.filters import LowPass
-from forcesense.sensorless.estimation.inputs import JointTorqueInput, per_joint_noise
+from forcesense.sensorless.estimation.inputs import (
+    MAX_SIGNAL,
+    JointTorqueInput,
+    per_joint_noise,
+)
+from forcesense.sensorless.estimation.samples import (
+    ExternalTorqueEstimate,
+    ExternalTorqueSeries,
+    JointSample,
+)
 
 __all__ = ["MomentumObserver", "momentum_noise_factors"]
 
@@ -95,6 +109,16 @@ class MomentumObserver(ExternalTorqueEstimator):
         gap_factor: an interval longer than this × the period is a gap.
         max_gap: an interval longer than this [s] is a clock jump (default: the larger of 1 s
             and 1000 periods; see :mod:`~forcesense.sensorless.estimation.estimator`).
+        backend: the core that does the arithmetic, "compiled" (C++ over Pinocchio) or
+            "numpy"; default :data:`forcesense._core.BACKEND` (compiled when it was built).
+            Both agree to ≤ 1e-12 N·m.
+
+    **Speed.** With the compiled core, a steady stream (the period learnt, no pending clock
+    jump, no velocity filter or standstill friction state) takes a fast path: the checks of
+    :meth:`update` and the whole step in one compiled call; any sample it cannot judge (a
+    malformed, implausible or out-of-range one, a stamp out of order) goes the Python path,
+    which decides and explains, so results and errors are the same either way. :meth:`run`
+    computes the dynamics of all samples in parallel (``threads``) and then the recurrence.
 
     Raises:
         InputError: a non-positive gain or cutoff. ShapeError: a gain of the wrong length.
@@ -111,6 +135,7 @@ class MomentumObserver(ExternalTorqueEstimator):
         period: float | None = None,
         gap_factor: float = 1.5,
         max_gap: float | None = None,
+        backend: str | None = None,
     ) -> None:
         super().__init__(robot, inputs, period=period, gap_factor=gap_factor, max_gap=max_gap)
         nv = self.nv
@@ -126,24 +151,24 @@ class MomentumObserver(ExternalTorqueEstimator):
         self.velocity_noise = per_joint_noise(velocity_noise, "velocity_noise", nv, "rad/s")
         lag = 0.0 if self._vf is None else self._vf.delay
         self.settle_time = 3.0 / float(self.gain.min()) + lag
-        self._model = robot.model
-        self._data = robot.model.createData()
-        self._model0 = pin.Model(robot.model)  # no gravity: RNEA(q, 0, v) = M(q)·v
-        self._model0.gravity = pin.Motion.Zero()
-        self._data0 = self._model0.createData()
         self._gmodel = self.inputs.gravity_model
-        self._gdata = self._gmodel.createData()
-        self._zero = np.zeros(nv)
+        self._core = observer_core(robot.model, self._gmodel, self.gain, backend)
+        self.backend = "numpy" if type(self._core).__name__ == "NumpyObserver" else "compiled"
+        law = self.inputs.drive_law()
+        if law is not None and self._fstate is None:
+            self._core.set_drive(law[0], law[1], law[2], float(law[3][0]), law[4], law[5])
+            if self._core.drive:  # every path computes the torques alike
+                self._law = self._core.torque
+        self._sig_tau = self.inputs.signal == "tau"
+        self._fast_std: FloatArray | None = None
+        self._fast_vn = self.velocity_noise is not None
+        self._arm_next = False
         self._reset_state()
 
     def _reset_state(self) -> None:
-        self.r: FloatArray = np.zeros(self.nv)
-        self._p: FloatArray = self._zero
-        self._u: FloatArray = self._zero
-        self._h = -1.0
-        self._decay: FloatArray = self._zero
-        self._c_p: FloatArray = self._zero
-        self._c_u: FloatArray = self._zero
+        self._core.reset()
+        self._r: FloatArray = np.zeros(self.nv)
+        self._arm_next = False
         self._reset_std()
         if self._vf is not None:
             self._vf.reset()
@@ -154,24 +179,189 @@ class MomentumObserver(ExternalTorqueEstimator):
         vf = self._vf
         v = dq if vf is None else vf.propose(dq, h)
         tau = self._torque(raw, v)  # may refuse the sample: no state changed before this
-        C = pin.computeCoriolisMatrix(self._model, self._data, q, v)
-        g = pin.computeGeneralizedGravity(self._gmodel, self._gdata, q)
-        p = pin.rnea(self._model0, self._data0, q, self._zero, v)  # M(q)·v
-        u = tau + v.dot(C) - g  # τ + Cᵀ·v − g
-        r = self.r
-        if h > 0.0:
-            if abs(h - self._h) > 1e-9 * h:  # the exact step for this h (time-stamp jitter
-                self._h = h  # below 1e-9 relative reuses the coefficients)
-                decay = np.exp(-self.gain * h)
-                self._decay, self._c_p, self._c_u = decay, (1.0 - decay) / h, 1.0 - decay
-            # r_k = e^{−Kh}·r + (1 − e^{−Kh})·((p − p_prev)/h − u_prev)
-            r = self._decay * r + self._c_p * (p - self._p) - self._c_u * self._u
-        if not self._finite(r, u):  # nothing kept (validated inputs should never get here)
+        r = self._core.advance(h, q, v, tau)  # r_k (module docstring); None: not finite
+        if r is None:  # nothing kept (validated inputs should never get here)
             return None
         if vf is not None:
             vf.accept(v)
-        self.r, self._p, self._u = r, p, u
+        self._r = r
         return r, self._noise_std(q, h)
 
     def _noise_factors(self, h: float) -> tuple[FloatArray, FloatArray]:
         return momentum_noise_factors(self.gain, h, self.velocity_cutoff)
+
+    # ------------------------------------------------------------------ the fast paths
+    # The compiled core takes a steady sample whole (checks, torque, step, estimate) and keeps
+    # the clock and r itself while armed; the Python path syncs from it before it runs, and
+    # arms it again (lazily, at the next sample) after a sample it took itself.
+    @property
+    def r(self) -> FloatArray:
+        """The current estimate τ_ext (nv,) [N·m] (zeros before the second sample)."""
+        core = self._core
+        return core.last_r if core.steps else self._r
+
+    @r.setter
+    def r(self, value: FloatArray) -> None:
+        self._r = value
+
+    def update(self, sample: JointSample) -> ExternalTorqueEstimate:  # noqa: D102
+        core = self._core
+        if core.armed or (self._arm_next and self._arm()):
+            est = core.update(sample)
+            if est is not None:
+                return est  # type: ignore[no-any-return]
+        return super().update(sample)
+
+    update.__doc__ = ExternalTorqueEstimator.update.__doc__
+
+    def step(  # noqa: D102
+        self, t: float, q: ArrayLike, dq: ArrayLike, signal: ArrayLike
+    ) -> tuple[FloatArray, FloatArray | None, bool, bool]:
+        core = self._core
+        if core.armed or (self._arm_next and self._arm()):
+            out = core.fast(t, q, dq, signal)
+            if out is not None:
+                return out  # type: ignore[no-any-return]
+        return super().step(t, q, dq, signal)
+
+    step.__doc__ = ExternalTorqueEstimator.step.__doc__
+
+    def _step(
+        self, t: float, q: FloatArray, dq: FloatArray, raw: FloatArray
+    ) -> tuple[FloatArray, FloatArray | None, bool, bool]:
+        self._sync()
+        out = super()._step(t, q, dq, raw)
+        self._arm_next = self.backend == "compiled"
+        return out
+
+    def _sync(self) -> None:
+        """Take the clock and state over from the fast path, and disarm it."""
+        core = self._core
+        n = core.steps
+        if n:
+            self._t_prev = core.t_prev
+            self._r = core.last_r
+            self._last = (self._r, self._fast_std)
+            if self._fast_vn:
+                self._std_count -= n
+        if core.armed:
+            core.disarm()
+
+    def _arm(self) -> bool:
+        """Arm the compiled fast path when the stream is steady; True when it is armed."""
+        self._arm_next = False
+        core = self._core
+        refresh = -1
+        ok = not self._learning and not self._pending and self._fstate is None
+        ok = ok and self._vf is None and self._t_prev != -math.inf
+        if ok and (self.inputs.noise_std is not None or self._fast_vn):
+            h_nom = self.nominal_period
+            ok = (h_nom is not None and self._std is not None
+                  and abs(h_nom - self._std_h) <= 1e-6 * h_nom)  # fmt: skip
+            if self._fast_vn:
+                refresh = self._std_count - 1
+        if not ok:
+            return False
+        inputs = self.inputs
+        self._fast_std = self._last[1]
+        # what the fast samples report (the previous sample's flags were read by now)
+        self.last_out_of_range = self.last_restarted = self.last_held = False
+        core.arm(self._t_prev, self._jump_at, inputs.q_bound, inputs.dq_bound,
+                 MAX_SIGNAL, inputs.inv_limit, refresh, self._gap_limit, self._t_valid,
+                 self._fast_std, ExternalTorqueEstimate, self._sig_tau)  # fmt: skip
+        return True
+
+    # ------------------------------------------------------------------ the batch path
+    def run(self, recording: Recording, *, threads: int | None = None) -> ExternalTorqueSeries:
+        """Reset, then estimate every sample of ``recording``: the same numbers as :meth:`update`.
+
+        The first samples (until the period is learnt) go through the per-sample step; the
+        rest, when the stream is steady (no clock jump, every torque within its limit, no
+        velocity filter or standstill friction state), in one batch: the dynamics of all
+        samples in parallel, then the observer's recurrence with the per-sample rule for the
+        interval. Anything else goes per sample. Columns are matched to the robot's joints by
+        name.
+
+        Args:
+            recording: the samples.
+            threads: cores for the dynamics (default: all this process may use).
+
+        Raises:
+            InputError: the recording lacks the signal the inputs use (tau or current), or
+                what :meth:`update` raises.
+        """
+        rec, raw = self._replay_inputs(recording)
+        n = len(rec)
+        head = min(n, N_PERIOD + 2)
+        out, stds, flags = self._replay(rec.t[:head], rec.q[:head], rec.dq[:head], raw[:head])
+        tail = None
+        if head < n:
+            tail = self._batch(rec.t[head:], rec.q[head:], rec.dq[head:], raw[head:], threads)
+            if tail is None:  # per sample from here
+                more = self._replay(rec.t[head:], rec.q[head:], rec.dq[head:], raw[head:])
+                out, stds, flags = out + more[0], stds + more[1], flags + more[2]
+        if tail is None:
+            return self._series(rec, out, stds, flags)
+        R, S, F = tail
+        nv = self.nv
+        std = None
+        if S is not None or any(x is not None for x in stds):
+            fill = np.full(nv, np.nan)
+            head_std = np.array([fill if x is None else x for x in stds]).reshape(head, nv)
+            std = np.vstack([head_std, np.broadcast_to(fill, R.shape) if S is None else S])
+        est = np.vstack([np.asarray(out, dtype=float).reshape(head, nv), R])
+        return self._series(rec, est, std, np.vstack([np.asarray(flags, bool).reshape(head, 3), F]))
+
+    def _batch(
+        self, t: FloatArray, Q: FloatArray, DQ: FloatArray, RAW: FloatArray, threads: int | None
+    ) -> tuple[FloatArray, FloatArray | None, np.ndarray] | None:
+        """The steady rest of a replay in one batch, or None (nothing changed) to go per sample."""
+        if self._learning or self._pending or self._fstate is not None or self._vf is not None:
+            return None
+        h = np.diff(t, prepend=self._t_prev)
+        if not (np.all(h > 0.0) and np.all(h <= self._jump_at)):
+            return None
+        inputs = self.inputs
+        tau = RAW if inputs.drive is None else self._law(RAW, DQ)
+        x = tau * inputs.inv_limit
+        if not np.all(np.einsum("ij,ij->i", x, x) < 1.0):  # out of range: the per-sample rules
+            return None
+        nthreads = default_threads() if threads is None else max(1, int(threads))
+        R = self._core.run(self._t_prev, np.ascontiguousarray(t), np.ascontiguousarray(Q),
+                           np.ascontiguousarray(DQ), np.ascontiguousarray(tau),
+                           nthreads)  # fmt: skip
+        if R is None:
+            return None
+        S = self._batch_std(Q)
+        F = np.zeros((len(t), 3), dtype=bool)
+        F[:, 0] = h > self._gap_limit
+        F[:, 1] = t >= self._t_valid
+        self._t_prev = float(t[-1])
+        self._r = R[-1].copy()
+        self._last = (self._r, None if S is None else S[-1].copy())
+        self.last_out_of_range = self.last_restarted = self.last_held = False
+        self._arm_next = self.backend == "compiled"
+        return R, S, F
+
+    def _batch_std(self, Q: FloatArray) -> FloatArray | None:
+        """The std of each batch sample: what the per-sample rule reports (its refreshes)."""
+        n, nv = len(Q), self.nv
+        if self.inputs.noise_std is None and self.velocity_noise is None:
+            model = self.inputs.model_std
+            return None if model is None else np.broadcast_to(model, (n, nv)).copy()
+        h_nom = self.nominal_period
+        if h_nom is None or h_nom <= 0.0:
+            return None
+        out = np.empty((n, nv))
+        std, std_h, count, vn = self._std, self._std_h, self._std_count, self._fast_vn
+        k = 0
+        while k < n:  # the per-sample rule, jumping over the samples that change nothing
+            count -= 1
+            if std is None or (vn and count <= 0) or abs(h_nom - std_h) > 1e-6 * h_nom:
+                std, std_h, count = self._noise_level(Q[k], h_nom), h_nom, STD_REFRESH
+            span = min(n - k, count) if vn else n - k
+            out[k : k + span] = std
+            count -= span - 1
+            k += span
+        self._std, self._std_h, self._std_count = std, std_h, count
+        return out

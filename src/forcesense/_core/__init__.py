@@ -1,0 +1,94 @@
+"""forcesense's per-sample and batch cores: compiled C++ over Pinocchio, or NumPy.
+
+:func:`observer_core` builds the arithmetic of a
+:class:`~forcesense.sensorless.estimation.observer.MomentumObserver` (its state r, p, u and
+the per-sample step, plus a batch replay): the compiled ``_fast`` module when it was built and
+matches the running Pinocchio, else :class:`~forcesense._core.numpy_core.NumpyObserver`. The
+Python estimator stays the API and does the checks; the two cores agree to ≤ 1e-12 N·m (the
+NumPy one gives the pre-core results bit for bit).
+
+``FORCESENSE_CORE=numpy`` in the environment picks the NumPy core (``=compiled`` requires the
+compiled one and raises when it is not there). :data:`BACKEND` says which one runs and
+:data:`BACKEND_REASON` why.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from forcesense._core.numpy_core import NumpyObserver
+from forcesense._validate import FloatArray
+from forcesense.errors import InputError
+
+__all__ = ["BACKEND", "BACKEND_REASON", "INTERFACE", "default_threads", "observer_core"]
+
+INTERFACE = 1  # the compiled module's interface this Python code expects (fast.cpp says its own)
+
+
+def _load() -> tuple[Any, str]:
+    choice = os.environ.get("FORCESENSE_CORE", "auto").strip().lower()
+    if choice not in ("auto", "numpy", "compiled"):
+        raise InputError(
+            f"FORCESENSE_CORE must be auto, numpy or compiled, got {choice!r}",
+            field="FORCESENSE_CORE",
+        )
+    if choice == "numpy":
+        return None, "FORCESENSE_CORE=numpy"
+    try:
+        _fast = importlib.import_module("forcesense._core._fast")  # the C++ extension
+    except ImportError as exc:
+        reason = f"the compiled core is not built ({exc}); reinstall with a C++ compiler"
+    else:
+        if getattr(_fast, "INTERFACE", None) != INTERFACE:
+            reason = "the compiled core is from another version of forcesense: reinstall it"
+        elif _fast.PINOCCHIO_VERSION == pin.__version__:
+            return _fast, f"compiled against Pinocchio {_fast.PINOCCHIO_VERSION}"
+        else:
+            reason = (f"the compiled core was built against Pinocchio "
+                      f"{_fast.PINOCCHIO_VERSION}, this is {pin.__version__}: reinstall "
+                      "forcesense")  # fmt: skip
+    if choice == "compiled":
+        raise InputError(f"FORCESENSE_CORE=compiled but {reason}", field="FORCESENSE_CORE")
+    return None, reason
+
+
+_FAST, BACKEND_REASON = _load()
+BACKEND = "numpy" if _FAST is None else "compiled"
+
+
+def default_threads() -> int:
+    """The cores this process may use (its CPU affinity), for the batch replays."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def observer_core(
+    model: pin.Model, gravity_model: pin.Model, gain: FloatArray, backend: str | None = None
+) -> Any:
+    """The momentum observer's core for ``model`` (see the module docstring).
+
+    Args:
+        model: the robot's Pinocchio model.
+        gravity_model: the model whose generalized gravity is subtracted (a payload added).
+        gain: (nv,) K_O [1/s].
+        backend: "compiled" or "numpy" (default :data:`BACKEND`).
+
+    Raises:
+        InputError: "compiled" asked for where it is not available.
+    """
+    use = BACKEND if backend is None else backend
+    k = np.ascontiguousarray(gain, dtype=float)
+    if use == "compiled":
+        if _FAST is None:
+            raise InputError(f"no compiled core: {BACKEND_REASON}", field="backend")
+        return _FAST.Observer(model.saveToString(), gravity_model.saveToString(), k)
+    if use != "numpy":
+        raise InputError(f"backend must be 'compiled' or 'numpy', got {use!r}", field="backend")
+    return NumpyObserver(model, gravity_model, k)
