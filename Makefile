@@ -19,7 +19,7 @@ $(BIN)/python:
 # dependencies are installed here first and pip builds without isolation.
 BUILD_DEPS := "setuptools>=68" wheel "pybind11>=2.12" "cmeel-eigen>=3.4" "pin>=3.7"
 
-$(STAMP): pyproject.toml setup.py src/forcesense/_core/fast.cpp Makefile | $(BIN)/python
+$(STAMP): pyproject.toml setup.py $(wildcard src/forcesense/_core/*.cpp src/forcesense/_core/*.hpp) Makefile | $(BIN)/python
 	$(BIN)/python -m pip install -q "$(TORCH_SPEC)"
 	$(BIN)/python -m pip install -q $(BUILD_DEPS)
 	$(BIN)/python -m pip install -q --no-build-isolation -e ".[dev,viz,sim,ros,scale,learn,bench]"

@@ -59,6 +59,7 @@ class _BuildCore(build_ext):
 _core = Extension(
     "forcesense._core._fast",
     sources=["src/forcesense/_core/fast.cpp"],
+    depends=["src/forcesense/_core/detector.hpp", "src/forcesense/_core/wrench.hpp"],
     language="c++",
     define_macros=[
         ("NDEBUG", None),

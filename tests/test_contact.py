@@ -11,6 +11,7 @@ from forcesense.errors import (
 )
 from forcesense.robot import load_robot
 from forcesense.robot.meshes import point_mesh_distance
+from forcesense.sensorless.contact.end_effector import end_effector_wrench
 from forcesense.sensorless.contact.observability import describe_direction
 from forcesense.sensorless.contact.solve import DEFAULT_DAMPING, damping_value
 from forcesense.sensorless.contact.wrench import (
@@ -19,7 +20,6 @@ from forcesense.sensorless.contact.wrench import (
     check_contact_point,
     contact_jacobian,
     contact_mask,
-    end_effector_wrench,
     estimate_contact_wrench,
     solve_contact_problem,
 )

@@ -250,3 +250,18 @@ def test_a_sample_objects_fields_are_read_from_the_sample(robot, rec):
     for s in samples_of(rec):
         s2 = JointSample(s.t, s.q, s.dq, tau=s.tau, current=s.tau * 0 + 1.0, ddq=s.dq)
         np.testing.assert_allclose(obs.update(s2).tau_ext, ref.update(s).tau_ext, atol=TOL)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_nonfinite_step_is_refused_by_the_core_and_changes_nothing(robot, rec, backend):
+    obs = MomentumObserver(robot, JointTorqueInput(robot), backend=backend)
+    ref = MomentumObserver(robot, JointTorqueInput(robot), backend=backend)
+    samples = list(samples_of(rec))
+    for s in samples[:100]:
+        obs.update(s)
+        ref.update(s)
+    tau = samples[100].tau.copy()
+    tau[1] = np.inf  # what validated inputs never give: the core itself must refuse it
+    assert obs._core.advance(1e-3, samples[100].q, samples[100].dq, tau) is None
+    for s in samples[100:200]:
+        np.testing.assert_array_equal(obs.update(s).tau_ext, ref.update(s).tau_ext)

@@ -185,10 +185,14 @@ def test_a_monitor_survives_one_bad_sample_of_each_kind(panda, stream):
 def test_a_non_finite_output_is_never_reported_nor_kept(panda, stream, monkeypatch):
     """A model term that turns NaN once (forced here): the estimate repeats the last one,
     invalid, and the next samples go on as if the sample had not come."""
-    import forcesense.sensorless.estimation.observer as obs_mod
+    import forcesense._core.numpy_core as obs_mod  # the observer's NumPy core calls Pinocchio
     import forcesense.sensorless.estimation.residual as res_mod
 
-    for make, mod in ((observer, obs_mod), (residual, res_mod)):
+    def numpy_observer(robot):
+        return MomentumObserver(robot, JointTorqueInput(robot, torque_noise=0.05), period=PERIOD,
+                                backend="numpy")  # fmt: skip
+
+    for make, mod in ((numpy_observer, obs_mod), (residual, res_mod)):
         est, ref = make(panda), make(panda)
         real = mod.pin.computeGeneralizedGravity
 

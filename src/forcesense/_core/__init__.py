@@ -25,9 +25,17 @@ from forcesense._core.numpy_core import NumpyObserver
 from forcesense._validate import FloatArray
 from forcesense.errors import InputError
 
-__all__ = ["BACKEND", "BACKEND_REASON", "INTERFACE", "default_threads", "observer_core"]
+__all__ = [
+    "BACKEND",
+    "BACKEND_REASON",
+    "INTERFACE",
+    "default_threads",
+    "detector_core",
+    "point_force_core",
+    "observer_core",
+]
 
-INTERFACE = 1  # the compiled module's interface this Python code expects (fast.cpp says its own)
+INTERFACE = 2  # the compiled module's interface this Python code expects (fast.cpp says its own)
 
 
 def _load() -> tuple[Any, str]:
@@ -92,3 +100,51 @@ def observer_core(
     if use != "numpy":
         raise InputError(f"backend must be 'compiled' or 'numpy', got {use!r}", field="backend")
     return NumpyObserver(model, gravity_model, k)
+
+
+def detector_core(backend: str | None = None, **settings: Any) -> Any:
+    """The collision detector's compiled steady step, or None with the NumPy backend.
+
+    Args:
+        backend: "compiled" or "numpy" (default :data:`BACKEND`).
+        settings: model (a Pinocchio model for the model features, or None), nv, c_rows
+            ((rows, nv) threshold coefficients), release_time, abs_pi and mass_on_com ((10·nv,)
+            or empty), still_velocity (NaN: off), baseline_time, still_grace, still_thr (nv,),
+            onset_fraction, debounce, localizer (bool), state_cls (CollisionState).
+
+    Raises:
+        InputError: "compiled" asked for where it is not available, or an unknown backend.
+    """
+    use = BACKEND if backend is None else backend
+    if use == "numpy":
+        return None
+    if use != "compiled":
+        raise InputError(f"backend must be 'compiled' or 'numpy', got {use!r}", field="backend")
+    if _FAST is None:
+        raise InputError(f"no compiled core: {BACKEND_REASON}", field="backend")
+    model = settings["model"]
+    empty = np.zeros(0)
+    return _FAST.Detector(
+        "" if model is None else model.saveToString(), int(settings["nv"]),
+        np.ascontiguousarray(settings["c_rows"], dtype=float), float(settings["release_time"]),
+        np.ascontiguousarray(settings.get("abs_pi", empty), dtype=float),
+        np.ascontiguousarray(settings.get("mass_on_com", empty), dtype=float),
+        float(settings["still_velocity"]), float(settings["baseline_time"]),
+        float(settings["still_grace"]), np.ascontiguousarray(settings["still_thr"], dtype=float),
+        float(settings["onset_fraction"]), int(settings["debounce"]),
+        bool(settings["localizer"]), settings["state_cls"],
+    )  # fmt: skip
+
+
+def point_force_core(model: pin.Model, frame_id: int, damping: float, rtol2: float) -> Any:
+    """The batch point-force solve at ``frame_id`` of ``model`` (compiled), or None in NumPy.
+
+    Args:
+        model: the model holding the contact frame.
+        frame_id: the contact frame.
+        damping: λ ≥ 0 of the damped solve.
+        rtol2: the squared relative singular-value threshold.
+    """
+    if _FAST is None:
+        return None
+    return _FAST.PointForce(model.saveToString(), int(frame_id), float(damping), float(rtol2))

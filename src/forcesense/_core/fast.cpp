@@ -22,6 +22,9 @@
 #include <omp.h>
 #endif
 
+#include "detector.hpp"
+#include "wrench.hpp"
+
 namespace py = pybind11;
 using pinocchio::Data;
 using pinocchio::Model;
@@ -394,13 +397,15 @@ int max_threads() {
 PYBIND11_MODULE(_fast, mod) {
   mod.doc() = "forcesense's compiled momentum observer core (see forcesense._core).";
   mod.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
-  mod.attr("INTERFACE") = 1;  // forcesense._core.INTERFACE: raised with every change of it
+  mod.attr("INTERFACE") = 2;  // forcesense._core.INTERFACE: raised with every change of it
 #ifdef _OPENMP
   mod.attr("OPENMP") = true;
 #else
   mod.attr("OPENMP") = false;
 #endif
   mod.def("max_threads", &max_threads);
+  fs_detector::bind(mod);
+  fs_wrench::bind(mod);
   py::class_<Observer>(mod, "Observer")
       .def(py::init<const std::string &, const std::string &, CArr>())
       .def("reset", &Observer::reset)

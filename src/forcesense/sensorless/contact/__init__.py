@@ -11,6 +11,7 @@ the contact point on the link meshes (:mod:`.localization`, two contacts in
 from __future__ import annotations
 
 from forcesense._moved import renamed_names
+from forcesense.sensorless.contact.end_effector import EndEffectorWrench, end_effector_wrench
 from forcesense.sensorless.contact.localization import (
     DEFAULT_BASE_NOISE,
     DEFAULT_CLEARANCE,
@@ -56,12 +57,10 @@ from forcesense.sensorless.contact.wrench import (
     SURFACE_TOL,
     ContactProblem,
     ContactWrenchEstimator,
-    EndEffectorWrench,
     build_contact_problem,
     check_contact_point,
     contact_jacobian,
     contact_mask,
-    end_effector_wrench,
     estimate_contact_wrench,
     solve_contact_problem,
 )

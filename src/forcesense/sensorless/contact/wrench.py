@@ -41,6 +41,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from forcesense._core import BACKEND, default_threads, point_force_core
 from forcesense._validate import FloatArray, as_float_array, readonly
 from forcesense.errors import GeometryError, InputError
 from forcesense.robot.meshes import point_mesh_distance
@@ -50,7 +51,6 @@ from forcesense.sensorless.contact.observability import (
     AXES,
     DEFAULT_RTOL,
     BoolArray,
-    observable_components,
 )
 from forcesense.sensorless.contact.solve import (
     DEFAULT_DAMPING,
@@ -63,19 +63,17 @@ from forcesense.sensorless.contact.solve import (
 )
 from forcesense.sensorless.estimation.inputs import joint_arrays
 from forcesense.sensorless.estimation.samples import ExternalTorqueEstimate, checked_time
-from forcesense.spatial import Wrench, invert_transform, skew
+from forcesense.spatial import skew
 
 __all__ = [
     "SURFACE_TOL",
     "ContactProblem",
     "ContactWrenchEstimate",
     "ContactWrenchEstimator",
-    "EndEffectorWrench",
     "build_contact_problem",
     "check_contact_point",
     "contact_jacobian",
     "contact_mask",
-    "end_effector_wrench",
     "estimate_contact_wrench",
     "solve_contact_problem",
 ]
@@ -363,6 +361,7 @@ class ContactWrenchEstimator:
         link_frame = self._model.frames[self._link_id]
         self._model.frames[self._fid].placement = link_frame.placement * pin.SE3(np.eye(3), p)
         self.point_in_link = p
+        self._point_core: Any = None  # the compiled batch solve, built on first use
         self._setup = solver_setup(
             self.link, p, self.model_mask, self._damping, self._rtol, self._max_std
         )
@@ -409,106 +408,92 @@ class ContactWrenchEstimator:
         est.__dict__["weights"] = w
         return est
 
+    def solve_many(
+        self, q: ArrayLike, tau_ext: ArrayLike, std: ArrayLike | None = None,
+        valid: ArrayLike | None = None, *, threads: int | None = None,
+    ) -> tuple[FloatArray, BoolArray]:  # fmt: skip
+        """:meth:`update` over many samples: (Ŵ (N, 6) [f; m] world axes [N, N·m], valid (N,)).
+
+        The same numbers as one :meth:`update` per sample (≤ 1e-12 relative); a point force
+        (``model="force"``, unweighted, numeric damping) is solved for all samples at once
+        with the compiled core, in parallel, and only the samples near a blind direction go
+        through the per-sample path.
+
+        Args:
+            q: (N, nv) configurations [rad].
+            tau_ext: (N, nv) external joint torques [N·m].
+            std: (N, nv) their std [N·m] (rows of NaN: none stated), or None.
+            valid: (N,) the estimates' validity, passed on (default all True).
+            threads: cores for the compiled solve (default all this process may use).
+
+        Raises:
+            ShapeError: arrays of other shapes. NonFiniteError: NaN/Inf in q or τ_ext.
+        """
+        nv = self.robot.nv
+        Q = as_float_array(q, "q", ndim=2)
+        n = len(Q)
+        T = as_float_array(tau_ext, "tau_ext", shape=(n, nv))
+        Q = as_float_array(Q, "q", shape=(n, nv))
+        S = None if std is None else as_float_array(std, "std", shape=(n, nv), finite=False)
+        ok = np.ones(n, bool) if valid is None else np.asarray(valid, bool).reshape(n)
+        stated = np.zeros(n, bool) if S is None else np.asarray(~np.isnan(S).all(axis=1))
+        out, todo = np.zeros((n, 6)), np.arange(n)
+        fast = self._batch_inputs(S, stated) if self._batchable() else None
+        if fast is not None:
+            if self._point_core is None:
+                self._point_core = point_force_core(self._model, self._fid, self._setup["lam"],
+                                                    self._setup["rtol2"])  # fmt: skip
+            nthreads = default_threads() if threads is None else max(1, int(threads))
+            W, good = self._point_core.run(np.ascontiguousarray(Q), np.ascontiguousarray(T),
+                                           *fast, nthreads)  # fmt: skip
+            out[:, :3] = W
+            todo = np.flatnonzero(~good)
+        for k in todo.tolist():  # near a blind direction (or no compiled core): per sample
+            noise, bk = self._noise_of(S[k] if S is not None and stated[k] else None)
+            tau = T[k].copy()
+            tau.setflags(write=False)
+            out[k] = self._solve_checked(Q[k], tau, noise, bk, None, bool(ok[k])).vector
+        return out, ok
+
+    def _batchable(self) -> bool:
+        """A point force at numeric damping, and the compiled core built: the batch solve."""
+        rows, setup = self._rows, self._setup
+        return (setup["point_force"] and setup["lam"] is not None and isinstance(rows, slice)
+                and rows == slice(0, 3) and BACKEND == "compiled")  # fmt: skip
+
+    def _batch_inputs(self, S: FloatArray | None, stated: BoolArray) -> tuple | None:
+        """(floor², weights) per sample of the batch solve, as the per-sample rules set them.
+
+        floor² = (largest σ / max_std)² (0 without max_std or noise; ∞ for a NaN σ); with
+        ``weighted``, w = 1/(c·σ) (c = min 1/σ) and the whitened noise 1/c (solve_weights).
+        """
+        n, nv = len(stated), self.robot.nv
+        conf = self._noise
+        if conf is not None and conf.ndim == 2:  # a covariance: its diagonal's std
+            conf = np.sqrt(np.diagonal(conf))
+        sig = np.broadcast_to(np.nan if conf is None else conf, (n, nv)).copy()
+        if S is not None:
+            sig[stated] = S[stated]
+        has = stated | (conf is not None)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            top = np.max(sig, axis=1)
+            big = np.where(stated, top, self._big)  # (a covariance's: its top eigenvalue)
+            weights = np.zeros((0, nv))
+            if self._weigh:
+                usable = has & np.isfinite(top) & (top > 0.0) & np.isfinite(sig.sum(axis=1))
+                inv = 1.0 / np.maximum(sig, 1e-9 * top[:, None])
+                c = np.min(inv, axis=1)
+                weights = np.where(usable[:, None], inv / c[:, None], 1.0)
+                big = np.where(usable, 1.0 / c, big)
+            if self._max_std is None:
+                floor2 = np.zeros(n)
+            else:
+                floor2 = np.where(has, (big / self._max_std) ** 2, 0.0)
+                floor2[np.isnan(floor2)] = math.inf
+        return np.ascontiguousarray(floor2), np.ascontiguousarray(weights)
+
     def _noise_of(self, std: FloatArray | None) -> tuple[FloatArray | None, float]:
         """(noise, its max) for an estimate's ``std`` (None: the configured noise)."""
         if std is None:
             return self._noise, self._big
         return std, float(np.max(std)) if self._max_std is not None else math.nan
-
-
-def _blind_mask(est: ContactWrenchEstimate, R: FloatArray) -> BoolArray:
-    """(6,) components observable in axes rotated by R (6-space X = diag(R, R))."""
-    if est.is_observable:
-        return np.ones(6, dtype=bool)
-    X = np.kron(np.eye(2), R)
-    return observable_components(est.report.unobservable_directions @ X.T)
-
-
-@dataclass(frozen=True, eq=False)
-class EndEffectorWrench:
-    """The external wrench at a tool frame, in base and tool axes (moment about the tool origin).
-
-    Attributes:
-        frame: the tool frame. base: the base link (forcesense's O frame).
-        T_base_tool: (4, 4) the tool pose in the base.
-        vector_in_base, vector_in_tool: (6,) [f; m] [N, N·m], NaN where unobservable.
-        covariance_in_base, covariance_in_tool: (6, 6) or None.
-        estimate: the :class:`ContactWrenchEstimate` (world axes) they come from.
-    """
-
-    frame: str
-    base: str
-    T_base_tool: FloatArray
-    vector_in_base: FloatArray
-    vector_in_tool: FloatArray
-    covariance_in_base: FloatArray | None
-    covariance_in_tool: FloatArray | None
-    estimate: ContactWrenchEstimate
-
-    def _wrench(self, v: FloatArray, axes: str) -> Wrench:
-        if not np.all(np.isfinite(v)):
-            self.estimate.report.raise_if_unobservable()
-        return Wrench(v[:3], v[3:], axes, self.frame)
-
-    @property
-    def wrench_in_base(self) -> Wrench:
-        """:class:`Wrench` in base axes about the tool origin (Franka's O_F_ext_hat_K, negated).
-
-        Raises:
-            ObservabilityError: some component is unobservable (NaN in ``vector_in_base``).
-        """
-        return self._wrench(self.vector_in_base, self.base)
-
-    @property
-    def wrench_in_tool(self) -> Wrench:
-        """:class:`Wrench` in tool axes about the tool origin (Franka's K_F_ext_hat_K, negated).
-
-        Raises:
-            ObservabilityError: some component is unobservable (NaN in ``vector_in_tool``).
-        """
-        return self._wrench(self.vector_in_tool, self.frame)
-
-
-def end_effector_wrench(
-    robot: RobotModel,
-    q: ArrayLike,
-    tau_ext: ArrayLike | ExternalTorqueEstimate,
-    frame: str | None = None,
-    *,
-    torque_noise: ArrayLike | None = None,
-    damping: Damping = DEFAULT_DAMPING,
-    rtol: float = DEFAULT_RTOL,
-    max_std: float | None = None,
-) -> EndEffectorWrench:
-    """The full external wrench at ``frame`` (default ``robot.end_effector``), base and tool axes.
-
-    Solves τ_ext = J_cᵀ·W for all six components at the frame origin (the whole τ_ext is
-    attributed to the tool), then rotates: W_base = diag(R_base_world, R_base_world)·W_world,
-    W_tool = diag(R_tool_base, R_tool_base)·W_base (the reference point stays the tool origin).
-    Sign: the wrench the environment applies to the robot, opposite to libfranka's
-    ``O_F_ext_hat_K`` (module docstring).
-    """
-    name = frame or robot.end_effector
-    if not name:
-        raise InputError("the robot has no end_effector; pass frame=", field="frame")
-    est = estimate_contact_wrench(
-        robot, q, name, np.zeros(3), tau_ext, model="wrench", torque_noise=torque_noise,
-        damping=damping, rtol=rtol, max_std=max_std,
-    )  # fmt: skip
-    base = robot.link_names[0]
-    T_world_base = robot.frame_pose(q, base)
-    T_base_tool = invert_transform(T_world_base) @ robot.frame_pose(q, name)
-    vectors, covs = [], []
-    for R in (T_world_base[:3, :3].T, T_base_tool[:3, :3].T @ T_world_base[:3, :3].T):
-        X = np.kron(np.eye(2), R)  # R_axes_world on force and moment
-        obs = _blind_mask(est, R)
-        vectors.append(readonly(np.where(obs, X @ est.min_norm_vector, np.nan)))
-        c = est.min_norm_covariance
-        if c is not None:
-            c = X @ c @ X.T
-            c[~obs], c[:, ~obs] = np.nan, np.nan
-            c = readonly(c)
-        covs.append(c)
-    return EndEffectorWrench(
-        name, base, readonly(T_base_tool), vectors[0], vectors[1], covs[0], covs[1], est
-    )

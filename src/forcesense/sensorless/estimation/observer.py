@@ -163,6 +163,7 @@ class MomentumObserver(ExternalTorqueEstimator):
         self._fast_std: FloatArray | None = None
         self._fast_vn = self.velocity_noise is not None
         self._arm_next = False
+        self.last_run_batched = False  # the last run() took the batch path after its head
         self._reset_state()
 
     def _reset_state(self) -> None:
@@ -292,6 +293,7 @@ class MomentumObserver(ExternalTorqueEstimator):
         """
         rec, raw = self._replay_inputs(recording)
         n = len(rec)
+        self.last_run_batched = False
         head = min(n, N_PERIOD + 2)
         out, stds, flags = self._replay(rec.t[:head], rec.q[:head], rec.dq[:head], raw[:head])
         tail = None
@@ -302,6 +304,7 @@ class MomentumObserver(ExternalTorqueEstimator):
                 out, stds, flags = out + more[0], stds + more[1], flags + more[2]
         if tail is None:
             return self._series(rec, out, stds, flags)
+        self.last_run_batched = True  # (no clock jump, no restart, no held sample)
         R, S, F = tail
         nv = self.nv
         std = None

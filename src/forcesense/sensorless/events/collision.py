@@ -35,28 +35,10 @@ joint (hand, fingers) share its residual. The event passed at detection is isola
 first samples; the state's isolation is refreshed every sample and the final one comes with
 ``on_release`` and :meth:`CollisionDetector.run`.
 
-**Localizer** (``localizer=``). At the event's end a
-:class:`~forcesense.sensorless.contact.localization.ContactLocalizer` fits a surface point
-contact to the event's most significant 5 ms-averaged τ̂ − b over the pattern's candidate
-links, plus the links before them when the isolated joint j is barely significant (peak ratio
-< 2: a residual that may be noise). Its noise model adds ``model_error`` (the estimator's
-inertial error, :class:`~forcesense.sensorless.contact.localization.ModelError`) for the change
-of configuration since the baseline b was taken and for the motion at that sample (q̇, and q̈
-averaged like τ̂: the samples' q̈ or q̇ differenced; an impact sets the arm moving, and the
-model's inertia error then shows in τ̂ too). It refines the joint pattern, it does not
-overrule it: the answer may move to another link of joint j (the pattern cannot tell links
-moved by one joint apart) or, only with strong evidence, to another candidate: when the fit is
-not poor, the torques determine a contact on that link (p = 5 contact parameters: a link moved
-by fewer than five joints fits a curve or a surface of points, so its fit is no evidence
-against the pattern) and its likelihood ratio to the pattern's link, exp((s_pattern −
-s_link)/2) with s = χ² + 2·p the Akaike scores, reaches ``overrule_ratio`` (default 100: a
-score 9.2 lower). ``Isolation.pattern_link`` keeps the pattern's answer.
-
-**Identification and reactions.** ``identify(link, q, tau_ext)`` (e.g. a solver from
-``forcesense.sensorless.contact.wrench``) runs while a collision is active on a chain of at least
-``identify_min_joints`` joints, every ``identify_every`` samples; ``on_collision(event)`` runs
-once per collision at detection and ``on_release(event)`` once when it ends: the caller decides
-(stop, retract, comply).
+**Localizer** (``localizer=``): the final isolation is refined by a surface point contact fit
+(docs/sensorless.md, *Collision detection: the localizer*). **Identification and reactions.** ``identify(link, q, tau_ext)`` runs while a collision is
+active (every ``identify_every`` samples); ``on_collision(event)`` once at detection and
+``on_release(event)`` once at its end: the caller decides (stop, retract, comply).
 """
 
 from __future__ import annotations
@@ -64,12 +46,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from forcesense._core import detector_core
 from forcesense._validate import FloatArray, as_float_array, positive
-from forcesense.errors import ForcesenseError, InputError, ObservabilityError, ShapeError
+from forcesense.errors import InputError, ObservabilityError, ShapeError
 from forcesense.recording import Recording
 from forcesense.robot.model import RobotModel
 from forcesense.sensorless.contact.localization import (
@@ -89,6 +73,7 @@ from forcesense.sensorless.estimation.samples import (
     real_values,
     samples_of,
 )
+from forcesense.sensorless.events.isolation import isolate, refine_isolation
 from forcesense.sensorless.events.reports import (
     CollisionEvent,
     CollisionLog,
@@ -105,7 +90,6 @@ __all__ = ["CollisionDetector", "step_detection_latency"]
 
 _NO_JOINTS = np.zeros(0, dtype=np.intp)
 HELD_JUMP = 1.0  # [s] an invalid estimate this far after the last one is a held clock jump
-_PARENT_LEVEL = 2.0  # below this peak ratio of the isolated joint the link before is a candidate
 Identify = Callable[[str, FloatArray, FloatArray], object]
 
 
@@ -147,6 +131,8 @@ class CollisionDetector:
             the torques' noise alone.
         overrule_ratio: the likelihood ratio (≥ 1) another candidate link needs over the
             joint pattern's link before the localizer's answer replaces it [-].
+        backend: "compiled" (the steady samples in C++: no collision active, a valid
+            estimate) or "numpy"; default :data:`forcesense._core.BACKEND`. Same results.
 
     Raises:
         InputError: thresholds for other joints, counts < 1, non-positive fractions, a
@@ -164,6 +150,7 @@ class CollisionDetector:
         on_release: Callable[[CollisionEvent], None] | None = None,
         localizer: ContactLocalizer | None = None,
         model_error: ModelError | None = DEFAULT_MODEL_ERROR, overrule_ratio: float = 100.0,
+        backend: str | None = None,
     ) -> None:  # fmt: skip
         if thresholds.joint_names != robot.joint_names:
             raise InputError(f"thresholds are for joints {thresholds.joint_names}, the robot "
@@ -230,6 +217,17 @@ class CollisionDetector:
         self._c_rows = np.ascontiguousarray(thresholds.matrix.T[: self._features.rows])
         self._zeros = np.zeros(robot.nv)
         self._zeros.setflags(write=False)
+        f = self._features
+        self._core = detector_core(
+            backend, model=None if model is None else robot.model, nv=robot.nv,
+            c_rows=self._c_rows, release_time=thresholds.release_time,
+            abs_pi=getattr(f, "abs_pi", ()), mass_on_com=getattr(f, "mass_on_com", ()),
+            still_velocity=math.nan if still_velocity is None else self.still_velocity,
+            baseline_time=self.baseline_time, still_grace=self.still_grace,
+            still_thr=np.broadcast_to(self._still_thr, (robot.nv,)),
+            onset_fraction=self.onset_fraction,
+            debounce=self.debounce, localizer=localizer is not None, state_cls=CollisionState,
+        )  # fmt: skip
         self.reset()
 
     def reset(self) -> None:
@@ -253,6 +251,22 @@ class CollisionDetector:
         self._acc = np.zeros(nv)  # q̈ [rad/s²], averaged like τ̂ (with a localizer)
         self._best_dq, self._best_ddq = np.zeros(nv), np.zeros(nv)
         self._ident: object | None = None
+        if self._core is not None:
+            self._core.reset()
+
+    def _pull(self, core: Any) -> None:  # the compiled step's state into the attributes
+        f = self._features
+        (self._t, f.t, f._dt, f._decay, f._a, f.env, f._now, f.dq_prev, f.ddq, self._count,
+         self._n_base, self._still, self._moved, self._onset_t, self._thr_rest, self._base,
+         self._smooth, self._base_q, self._acc) = core.get_state()  # fmt: skip
+
+    def _push(self, core: Any) -> None:  # the attributes into the compiled step
+        f, ev = self._features, self._last  # (it runs only while no collision is active)
+        core.set_state((self._t, f.t, f._dt, f._decay, f._a, f.env, getattr(f, "_now", None),
+                        f.dq_prev, f.ddq, self._count, self._n_base, self._still, self._moved,
+                        self._onset_t, self._thr_rest, self._base, self._smooth, self._base_q,
+                        self._acc))  # fmt: skip
+        core.set_event(*(ev.onset, ev.detected_at, ev.latency) if ev else (None,) * 3, self._events)
 
     def _dev_thr(self, thr: FloatArray) -> FloatArray:
         """Standstill thresholds [N·m], widened by the growth of θ since the robot stopped."""
@@ -263,15 +277,8 @@ class CollisionDetector:
         return np.minimum(self.isolation_level * thr, self._sig_abs)
 
     def _isolate(self, ratio: FloatArray) -> Isolation:
-        sig = np.flatnonzero(ratio >= 1.0)
-        j = int(sig.max()) if len(sig) else int(np.argmax(ratio))
-        cands, layer = list(self._groups[j]), [j]
-        for _ in range(self.distal_candidates):
-            layer = [k for k, p in enumerate(self._parents) if p in layer]
-            cands += [name for k in layer for name in self._groups[k]]
-        name = self.robot.joint_names[j]
-        return Isolation(j, name, cands[0] if cands else name, tuple(cands),
-                         tuple(int(i) for i in sig), ratio.copy())  # fmt: skip
+        return isolate(ratio, self._groups, self._parents, self.distal_candidates,
+                       self.robot.joint_names)  # fmt: skip
 
     def update(self, estimate: ExternalTorqueEstimate, sample: JointSample) -> CollisionState:
         """Process one estimate with the joint sample it was computed from.
@@ -310,7 +317,7 @@ class CollisionDetector:
                                          "the robot (degrees? corrupt?); not used",
                                          field="q")  # fmt: skip
         jump = "restart" if getattr(estimate, "restarted", False) else self._clock.classify(
-            self._t, t)  # fmt: skip
+            self._t if self._core is None else self._core.t, t)  # fmt: skip
         if jump == "restart":
             self.reset()
         elif jump == "ahead" and self._state is not None:
@@ -322,6 +329,21 @@ class CollisionDetector:
     def _step(self, t: float, q: FloatArray, dq: FloatArray, ddq: FloatArray | None,
               tau: FloatArray, ok: bool) -> CollisionState:  # fmt: skip
         """:meth:`update` on checked arrays ((nv,) float64, finite; not modified later)."""
+        core = self._core
+        if core is None:
+            return self._step_py(t, q, dq, ddq, tau, ok)
+        state = core.step(t, q, dq, ddq, tau) if ok and self._active is None else None
+        if state is not None:  # the steady case, compiled (None: declined, nothing changed)
+            return state  # type: ignore[no-any-return]
+        self._pull(core)
+        try:
+            return self._step_py(t, q, dq, ddq, tau, ok)
+        finally:
+            self._push(core)
+
+    def _step_py(self, t: float, q: FloatArray, dq: FloatArray, ddq: FloatArray | None,
+                 tau: FloatArray, ok: bool) -> CollisionState:  # fmt: skip
+        """:meth:`_step` in Python: every case (the compiled step declines the rare ones)."""
         if self._t is not None and t <= self._t:
             msg = f"time went from {self._t} s to {t} s; samples must come in increasing time"
             raise InputError(msg + " (reset() before a new recording)", field="t")
@@ -429,36 +451,13 @@ class CollisionDetector:
     def _localize(self, ratio: FloatArray) -> Isolation:
         """The final isolation: :meth:`_isolate`, refined by the localizer (module docstring)."""
         iso = self._isolate(ratio)
-        loc = self.localizer
-        if loc is None:
+        if self.localizer is None:
             return iso
-        own = [k for k in self._groups[iso.joint] if k in loc.links]
-        parent = self._parents[iso.joint]
-        before = self._groups[parent] if parent >= 0 and ratio[iso.joint] < _PARENT_LEVEL else []
-        links = [k for k in dict.fromkeys([*iso.candidates, *before]) if k in loc.links]
-        if not links:
-            return iso
-        try:
-            found = loc.localize(self._best_q, self._best_tau, links=links,
-                                 model_error=self.model_error, reference_q=self._base_q,
-                                 dq=self._best_dq, ddq=self._best_ddq)  # fmt: skip
-        except ForcesenseError:  # e.g. every candidate point hidden: keep the joint pattern
-            return iso
-        prob = found.link_probability
-        link = iso.link
-        if found.link in own:  # links of the isolated joint: the pattern cannot tell them apart
-            link = found.link
-        elif own and not found.poor_fit:
-            best_own = max(own, key=lambda k: prob.get(k, 0.0))
-            p_own = prob.get(best_own, 0.0)
-            link = best_own
-            determined = found.fits[found.link].n_parameters >= 5
-            if determined and prob[found.link] >= self.overrule_ratio * p_own:
-                link = found.link
-        order = sorted((k for k in links if k != link), key=lambda k: -prob.get(k, 0.0))
-        rest = [k for k in iso.candidates if k != link and k not in order]
-        return replace(iso, link=link, candidates=(link, *order, *rest), localization=found,
-                       pattern_link=iso.link)  # fmt: skip
+        return refine_isolation(
+            iso, ratio, self.localizer, self._groups, self._parents,
+            (self._best_q, self._best_tau, self._best_dq, self._best_ddq), self._base_q,
+            self.model_error, self.overrule_ratio,
+        )  # fmt: skip
 
     def _final(self, t: float | None) -> CollisionEvent:
         if self._active is None:  # pragma: no cover - callers check

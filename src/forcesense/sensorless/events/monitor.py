@@ -283,11 +283,16 @@ class ContactMonitor:
         robot = getattr(self.estimator, "robot", None) or getattr(part, "robot", None)
         if robot is not None and tuple(robot.joint_names) == names:
             check_plausible_recording(robot, rec.q, rec.dq, rec.t)  # degrees: refused up front
-        est = self._fast
+        est, tm = self._fast, self.tare_model
         if est is not None and (rec.tau if est.inputs.signal == "tau" else rec.current) is None:
             est.inputs.check(float(rec.t[0]), rec.q[0], rec.dq[0], None)
         self.reset()
         n, nv = len(rec), self.estimator.nv
+        if est is not None and tm is None and hasattr(est, "last_run_batched"):
+            log = self._run_batch(rec, est, progress)
+            if log is not None:
+                return log
+            self.reset()
         series = None
         if est is None:
             if progress is not None:
@@ -297,7 +302,6 @@ class ContactMonitor:
                 raise InputError(f"{type(self.estimator).__name__}.run gave {len(series)} "
                                  f"estimates of joints {series.joint_names} for {n} samples "
                                  f"of {names}", field="estimator")  # fmt: skip
-        tm = self.tare_model
         if tm is not None and tm.settings.interval is not None:  # offline: tared from the start
             raw = series
             if raw is None:  # the estimates up to the interval's end, then a fresh start
@@ -348,6 +352,51 @@ class ContactMonitor:
                 rec.t.copy(), tau_ext, std if has_std else None, flags[:, 0].copy(),
                 flags[:, 1].copy(), flags[:, 2].copy(), names,
             )  # fmt: skip
+        for arr in (wrench, w_ok, detected, level):
+            if arr is not None:
+                arr.setflags(write=False)
+        return MonitorLog(series, wrench, w_ok, detected, level, tuple(events))
+
+    def _run_batch(self, rec: Recording, est: ExternalTorqueEstimator,
+                   progress: Callable[[int, int], None] | None) -> MonitorLog | None:  # fmt: skip
+        """:meth:`run` through the batch paths: the estimator's, the wrench's, the detector's.
+
+        The same numbers as the per-sample path (the tests check it); None when the estimator
+        could not batch (a clock jump, a restart): :meth:`run` then goes per sample.
+        """
+        n = len(rec)
+        if progress is not None:
+            progress(0, n)
+        series = est.run(rec)
+        if not getattr(est, "last_run_batched", False):
+            return None
+        tau, valid = series.tau_ext, np.ascontiguousarray(series.valid, dtype=bool)
+        wrench = w_ok = detected = level = None
+        if self.contact is not None:
+            wrench, w_ok = self.contact.solve_many(rec.q, tau, series.std, valid)
+        events: list[CollisionEvent] = []
+        det = self.detector
+        if det is not None:
+            detected, level = np.zeros(n, dtype=bool), np.zeros(n)
+            t, Q, DQ = rec.t, np.ascontiguousarray(rec.q), np.ascontiguousarray(rec.dq)
+            DDQ = None if rec.ddq is None else np.ascontiguousarray(rec.ddq)
+            k, core = 0, det._core
+            while k < n:
+                if core is not None and det._active is None:  # steady samples, compiled
+                    k = core.run(t, Q, DQ, DDQ, tau, valid, level, k)
+                    if k >= n:
+                        break
+                before = det._last
+                st = det._step(float(t[k]), Q[k], DQ[k], None if DDQ is None else DDQ[k],
+                               tau[k], bool(valid[k]))  # fmt: skip
+                detected[k], level[k] = st.detected, st.level
+                if det._last is not before and det._last is not None:
+                    events.append(det._last)
+                k += 1
+            if det._active is not None:
+                events.append(det._final(None))
+        if progress is not None:
+            progress(n, n)
         for arr in (wrench, w_ok, detected, level):
             if arr is not None:
                 arr.setflags(write=False)
