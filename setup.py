@@ -59,7 +59,7 @@ class _BuildCore(build_ext):
 _core = Extension(
     "forcesense._core._fast",
     sources=["src/forcesense/_core/fast.cpp"],
-    depends=["src/forcesense/_core/detector.hpp", "src/forcesense/_core/wrench.hpp"],
+    depends=[f"src/forcesense/_core/{h}.hpp" for h in ("common", "detector", "wrench")],
     language="c++",
     define_macros=[
         ("NDEBUG", None),

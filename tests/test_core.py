@@ -265,3 +265,23 @@ def test_a_nonfinite_step_is_refused_by_the_core_and_changes_nothing(robot, rec,
     assert obs._core.advance(1e-3, samples[100].q, samples[100].dq, tau) is None
     for s in samples[100:200]:
         np.testing.assert_array_equal(obs.update(s).tau_ext, ref.update(s).tau_ext)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("friction", ["band", "stick"])
+def test_standstill_friction_batch_is_its_per_sample_path(robot, rec, backend, friction):
+    nv = robot.nv
+    drive = DriveModel(robot.joint_names, gains=np.full(nv, 3.0), coulomb=np.full(nv, 0.4),
+                       viscous=np.full(nv, 0.05))  # fmt: skip
+    inputs = JointTorqueInput(robot, drive=drive, current_noise=0.01, friction=friction)
+    slow = rec.dq * np.where(rec.t[:, None] % 0.5 < 0.2, 0.01, 1.0)  # pauses: the band's regime
+    rec_i = replace(rec, dq=slow, current=(rec.tau + 0.4 * np.tanh(slow / drive.v_eps)) / 3.0)
+    obs = MomentumObserver(robot, inputs, gain=50.0, backend=backend)
+    ups = [obs.update(s) for s in samples_of(rec_i)]
+    series = MomentumObserver(robot, inputs, gain=50.0, backend=backend).run(rec_i)
+    U = np.array([e.tau_ext for e in ups])
+    S = np.array([np.full(nv, np.nan) if e.std is None else e.std for e in ups])
+    np.testing.assert_allclose(series.tau_ext, U, rtol=0, atol=TOL)
+    np.testing.assert_allclose(series.std, S, rtol=1e-12, atol=1e-15, equal_nan=True)
+    assert [e.valid for e in ups] == list(series.valid)
+    assert np.nanmax(S) > np.nanmin(S) * 1.5  # the band's std moves with the speed

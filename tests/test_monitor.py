@@ -53,9 +53,11 @@ def test_same_numbers_as_the_parts_and_the_true_force(panda, recording):
         e = obs.update(s)
         w = cwe.update(s.q, e)
         c = det.update(e, s)
-        np.testing.assert_array_equal(log.estimates.tau_ext[k], e.tau_ext)
-        np.testing.assert_array_equal(log.wrench[k], w.vector)
-        assert log.detected[k] == c.detected and log.level[k] == c.level
+        # run() takes the batch paths (compiled sums): the same numbers to rounding
+        np.testing.assert_allclose(log.estimates.tau_ext[k], e.tau_ext, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(log.wrench[k], w.vector, rtol=1e-12, atol=1e-13)
+        assert log.detected[k] == c.detected
+        assert log.level[k] == pytest.approx(c.level, rel=1e-12, abs=1e-15)
     assert len(seen) == 1 == len(log.events)  # the push, once
     ev = log.events[0]
     assert 1.0 <= ev.detected_at < 1.1 and ev.released_at is not None
@@ -85,8 +87,9 @@ def test_update_equals_run_and_bad_samples_change_nothing(panda, recording):
                 mon.update(replace(s, ddq=np.zeros(6)))
         states.append(mon.update(s))
     got = np.array([x.estimate.tau_ext for x in states])
-    np.testing.assert_array_equal(got, log.estimates.tau_ext[:1500])
-    np.testing.assert_array_equal(np.array([x.wrench.vector for x in states]), log.wrench[:1500])
+    np.testing.assert_allclose(got, log.estimates.tau_ext[:1500], rtol=0, atol=1e-12)
+    W = np.array([x.wrench.vector for x in states])
+    np.testing.assert_allclose(W, log.wrench[:1500], rtol=1e-12, atol=1e-13)
 
 
 def test_parts_of_other_robots_are_refused(panda):

@@ -15,6 +15,7 @@ compiled one and raises when it is not there). :data:`BACKEND` says which one ru
 from __future__ import annotations
 
 import importlib
+import math
 import os
 from typing import Any
 
@@ -31,11 +32,12 @@ __all__ = [
     "INTERFACE",
     "default_threads",
     "detector_core",
+    "lowpass_series",
     "point_force_core",
     "observer_core",
 ]
 
-INTERFACE = 2  # the compiled module's interface this Python code expects (fast.cpp says its own)
+INTERFACE = 3  # the compiled module's interface this Python code expects (fast.cpp says its own)
 
 
 def _load() -> tuple[Any, str]:
@@ -148,3 +150,23 @@ def point_force_core(model: pin.Model, frame_id: int, damping: float, rtol2: flo
     if _FAST is None:
         return None
     return _FAST.PointForce(model.saveToString(), int(frame_id), float(damping), float(rtol2))
+
+
+def lowpass_series(h: FloatArray, tc: float, x: FloatArray, y0: FloatArray) -> FloatArray:
+    """y_k = a_k·y_{k−1} + (1 − a_k)·x_k, a_k = exp(−h_k/max(tc, h_k)), from y_{−1} = y0.
+
+    Args:
+        h: (N,) intervals [s]. tc: the time constant [s]. x: (N, n) inputs. y0: (n,) start.
+
+    Returns:
+        (N, n) outputs, those of the per-sample rule (compiled where built).
+    """
+    h, x, y0 = (np.ascontiguousarray(v, dtype=float) for v in (h, x, y0))
+    if _FAST is not None:
+        return np.asarray(_FAST.lowpass_series(h, float(tc), x, y0))
+    out, y = np.empty_like(x), y0.copy()
+    for k, hk in enumerate(h.tolist()):
+        a = math.exp(-hk / max(tc, hk))
+        y = a * y + (1.0 - a) * x[k]
+        out[k] = y
+    return out

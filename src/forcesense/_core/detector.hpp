@@ -8,6 +8,9 @@
 
 #include <pinocchio/algorithm/regressor.hpp>
 
+#include "common.hpp"
+
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -60,7 +63,7 @@ struct Detector {
   // the fields of the CollisionState the Python side keeps (from its last event)
   py::object onset = py::none(), detected_at = py::none(), latency = py::none(), cls;
   py::object events = py::int_(0);
-  Vec ratio, thr, dev_thr, dev, tmp;
+  Vec ratio, thr, dev_thr, dev, tmp, tmp2;
   double level = 0.0;
   std::vector<int> alarm;
 
@@ -98,9 +101,65 @@ struct Detector {
     events = py::int_(0);
   }
 
+  // The model rows of φ: |Y(q, q̇, q̈)|·|π| and |Y|·(m on m·c).
+  template <class V, class A>
+  void model_rows(Data &d, const V &q, const V &dq, const A &ddq, Vec &row3, Vec &row4) const {
+    const auto &Y = pinocchio::computeJointTorqueRegressor(model, d, q, dq, ddq);
+    row3.noalias() = Y.cwiseAbs() * abs_pi;
+    row4.noalias() = Y.cwiseAbs() * mass_on_com;
+  }
+
+  // The q̈ the features will use for samples k0..k1 (the filter of features() replayed on
+  // copies of its state), then their model rows in parallel, into pre (k1 − k0, 2, nv).
+  void precompute(const double *tp, const double *qp, const double *vp, const double *ddq,
+                  py::ssize_t k0, py::ssize_t k1, int threads, std::vector<double> &pre,
+                  std::vector<double> &acc) const {
+    const py::ssize_t m = k1 - k0;
+    pre.resize(static_cast<size_t>(m * 2 * nv));
+    acc.resize(static_cast<size_t>(m * nv));
+    double f_t = s.f_t, f_dt = s.f_dt, f_a = s.f_a;
+    Vec fddq = s.fddq, dq_prev = s.dq_prev;
+    for (py::ssize_t k = k0; k < k1; ++k) {
+      Eigen::Map<const Vec> DQ(vp + k * nv, nv);
+      double dt = std::isnan(f_t) ? 0.0 : tp[k] - f_t;
+      if (dt < 0) {
+        dq_prev.resize(0), fddq.resize(0), f_dt = -1.0, dt = 0.0;
+      }
+      if (dt != f_dt) f_dt = dt, f_a = std::exp(-dt / 0.01);
+      double *out = acc.data() + (k - k0) * nv;
+      if (ddq == nullptr) {
+        if (dq_prev.size() == 0 || dt <= 0 || fddq.size() != nv) {
+          fddq = zero;
+        } else {
+          fddq = f_a * fddq + ((1 - f_a) / dt) * (DQ - dq_prev);
+        }
+        std::copy(fddq.data(), fddq.data() + nv, out);
+      } else {
+        std::copy(ddq + k * nv, ddq + (k + 1) * nv, out);
+      }
+      dq_prev = DQ;
+      f_t = tp[k];
+    }
+#pragma omp parallel num_threads(team(threads, m))
+    {
+      Data d(model);
+      Vec r3(nv), r4(nv);
+#pragma omp for schedule(static)
+      for (py::ssize_t k = k0; k < k1; ++k) {
+        Eigen::Map<const Vec> Q(qp + k * nv, nv), DQ(vp + k * nv, nv);
+        Eigen::Map<const Vec> A(acc.data() + (k - k0) * nv, nv);
+        model_rows(d, Q, DQ, A, r3, r4);
+        double *o = pre.data() + (k - k0) * 2 * nv;
+        std::copy(r3.data(), r3.data() + nv, o);
+        std::copy(r4.data(), r4.data() + nv, o + nv);
+      }
+    }
+  }
+
   // φ (rows, nv), exactly as ThresholdFeatures.__call__ (its envelope is s.env).
   template <class V>
-  void features(double t, const V &q, const V &dq, const double *ddq_in) {
+  void features(double t, const V &q, const V &dq, const double *ddq_in,
+                const double *pre = nullptr) {
     double dt = std::isnan(s.f_t) ? 0.0 : t - s.f_t;
     if (dt < 0) {  // a new segment: start afresh
       s.f_t = kNaN;
@@ -138,12 +197,13 @@ struct Detector {
     Eigen::Map<const Vec> DDQ(ddq, nv);
     now->row(1) = dq.cwiseAbs().transpose();
     now->row(2) = DDQ.cwiseAbs().transpose();
-    if (has_model) {
-      const auto &Y = pinocchio::computeJointTorqueRegressor(model, data, q, dq, DDQ);
-      tmp.noalias() = Y.cwiseAbs() * abs_pi;
+    if (has_model && pre != nullptr) {  // computed ahead, in parallel (run)
+      now->row(3) = Eigen::Map<const Eigen::RowVectorXd>(pre, nv);
+      now->row(4) = Eigen::Map<const Eigen::RowVectorXd>(pre + nv, nv);
+    } else if (has_model) {
+      model_rows(data, q, dq, DDQ, tmp, tmp2);
       now->row(3) = tmp.transpose();
-      tmp.noalias() = Y.cwiseAbs() * mass_on_com;
-      now->row(4) = tmp.transpose();
+      now->row(4) = tmp2.transpose();
     }
     if (!first) {
       if (decay > 0.0) {
@@ -159,13 +219,13 @@ struct Detector {
   // The steady step on raw pointers; false (state unchanged) when the Python path must take
   // the sample. Leaves level, alarm and thr for the caller.
   bool advance(double t, const double *qp, const double *dqp, const double *ddq,
-               const double *taup) {
+               const double *taup, const double *pre = nullptr) {
     if (!std::isnan(s.t) && !(t > s.t)) return false;
     Eigen::Map<const Vec> Q(qp, nv), DQ(dqp, nv), T(taup, nv);
     saved = s;
     const double dt = std::isnan(s.t) ? 0.0 : t - s.t;
     s.t = t;
-    features(t, Q, DQ, ddq);
+    features(t, Q, DQ, ddq, pre);
     const Mat &phi = s.env;
     thr = (phi.row(0).cwiseProduct(c_rows.row(0))).transpose();
     for (int r = 1; r < rows; ++r) thr += (phi.row(r).cwiseProduct(c_rows.row(r))).transpose();
@@ -256,11 +316,12 @@ struct Detector {
     return state;
   }
 
-  // Steady steps over whole arrays from sample `start` (the monitor's batch): the levels into
-  // `level_out`; returns the first sample the Python path must take (N: none).
+  // Steady steps over samples start..stop−1 of whole arrays (the monitor's batch): the levels
+  // into `level_out`; returns the first sample the Python path must take (stop: none).
+  static constexpr py::ssize_t kChunk = 4096, kMinAhead = 64;
   py::ssize_t run(CArr t, CArr Q, CArr DQ, py::object DDQ, CArr TAU,
                   py::array_t<bool, py::array::c_style> ok, py::array_t<double> level_out,
-                  py::ssize_t start) {
+                  py::ssize_t start, py::ssize_t stop, int threads) {
     const py::ssize_t n = t.size();
     if (Q.size() != n * nv || DQ.size() != n * nv || TAU.size() != n * nv || ok.size() != n ||
         level_out.size() != n)
@@ -275,13 +336,27 @@ struct Detector {
     const double *tp = t.data(), *qp = Q.data(), *vp = DQ.data(), *taup = TAU.data();
     const bool *okp = ok.data();
     double *lv = level_out.mutable_data();
-    for (py::ssize_t k = start; k < n; ++k) {
+    std::vector<double> pre, acc;
+    if (stop > n || start < 0) throw std::invalid_argument("detector run: bad range");
+    py::ssize_t k = start;
+    while (k < stop) {
       if (!okp[k]) return k;
-      const double *a = ddq == nullptr ? nullptr : ddq + k * nv;
-      if (!advance(tp[k], qp + k * nv, vp + k * nv, a, taup + k * nv)) return k;
-      lv[k] = level;
+      py::ssize_t k1 = k;  // a chunk of valid samples, their model rows computed ahead
+      while (k1 < stop && k1 - k < kChunk && okp[k1]) ++k1;
+      const bool ahead = has_model && k1 - k >= kMinAhead;
+      if (ahead) {
+        py::gil_scoped_release release;
+        precompute(tp, qp, vp, ddq, k, k1, threads, pre, acc);
+      }
+      for (py::ssize_t j = k; j < k1; ++j) {
+        const double *a = ddq == nullptr ? nullptr : ddq + j * nv;
+        const double *p = ahead ? pre.data() + (j - k) * 2 * nv : nullptr;
+        if (!advance(tp[j], qp + j * nv, vp + j * nv, a, taup + j * nv, p)) return j;
+        lv[j] = level;
+      }
+      k = k1;
     }
-    return n;
+    return stop;
   }
 
   void set_event(py::object on, py::object at, py::object lat, py::object count) {

@@ -22,6 +22,7 @@
 #include <omp.h>
 #endif
 
+#include "common.hpp"
 #include "detector.hpp"
 #include "wrench.hpp"
 
@@ -315,7 +316,7 @@ struct Observer {
     bool ok = true;
     {
       py::gil_scoped_release release;
-#pragma omp parallel num_threads(threads > 0 ? threads : 1) reduction(&& : ok)
+#pragma omp parallel num_threads(team(threads, n)) reduction(&& : ok)
       {
         Data dl(model), d0l(model0), gdl(gmodel);
 #pragma omp for schedule(static)
@@ -384,6 +385,25 @@ struct Observer {
   }
 };
 
+// y_k = a_k·y_{k−1} + (1 − a_k)·x_k with a_k = exp(−h_k / max(tc, h_k)): the estimator's
+// low-pass of the friction std (estimation/estimator.py, _noise_std), over a whole batch.
+py::array_t<double> lowpass_series(CArr h, double tc, CArr X, CArr y0) {
+  const py::ssize_t n = h.size(), nv = y0.size();
+  if (X.size() != n * nv) throw std::invalid_argument("lowpass_series: wrong sizes");
+  py::array_t<double> out({n, nv});
+  double *o = out.mutable_data();
+  const double *x = X.data(), *hp = h.data();
+  std::vector<double> y(y0.data(), y0.data() + nv);
+  for (py::ssize_t k = 0; k < n; ++k) {
+    const double a = std::exp(-hp[k] / std::max(tc, hp[k]));
+    for (py::ssize_t j = 0; j < nv; ++j) {
+      y[j] = a * y[j] + (1.0 - a) * x[k * nv + j];
+      o[k * nv + j] = y[j];
+    }
+  }
+  return out;
+}
+
 int max_threads() {
 #ifdef _OPENMP
   return omp_get_max_threads();
@@ -397,13 +417,14 @@ int max_threads() {
 PYBIND11_MODULE(_fast, mod) {
   mod.doc() = "forcesense's compiled momentum observer core (see forcesense._core).";
   mod.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
-  mod.attr("INTERFACE") = 2;  // forcesense._core.INTERFACE: raised with every change of it
+  mod.attr("INTERFACE") = 3;  // forcesense._core.INTERFACE: raised with every change of it
 #ifdef _OPENMP
   mod.attr("OPENMP") = true;
 #else
   mod.attr("OPENMP") = false;
 #endif
   mod.def("max_threads", &max_threads);
+  mod.def("lowpass_series", &lowpass_series);
   fs_detector::bind(mod);
   fs_wrench::bind(mod);
   py::class_<Observer>(mod, "Observer")

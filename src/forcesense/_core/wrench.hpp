@@ -7,6 +7,8 @@
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 
+#include "common.hpp"
+
 #include <stdexcept>
 #include <string>
 
@@ -47,7 +49,7 @@ struct PointForce {
     const double *qp = Q.data(), *tp = TAU.data(), *fp = floor2.data();
     {
       py::gil_scoped_release release;
-#pragma omp parallel num_threads(threads > 0 ? threads : 1)
+#pragma omp parallel num_threads(team(threads, n))
       {
         Data data(model);
         pinocchio::Data::Matrix6x J(6, nv);

@@ -43,7 +43,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forcesense._core import default_threads, observer_core
+from forcesense._core import default_threads, lowpass_series, observer_core
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError, ShapeError
 from forcesense.recording import Recording
@@ -66,6 +66,8 @@ from forcesense.sensorless.estimation.samples import (
 )
 
 __all__ = ["MomentumObserver", "momentum_noise_factors"]
+
+SQRT3 = math.sqrt(3.0)
 
 
 def momentum_noise_factors(
@@ -319,13 +321,18 @@ class MomentumObserver(ExternalTorqueEstimator):
         self, t: FloatArray, Q: FloatArray, DQ: FloatArray, RAW: FloatArray, threads: int | None
     ) -> tuple[FloatArray, FloatArray | None, np.ndarray] | None:
         """The steady rest of a replay in one batch, or None (nothing changed) to go per sample."""
-        if self._learning or self._pending or self._fstate is not None or self._vf is not None:
+        fstate = self._fstate  # the "band" model is stateless (its std's low-pass aside)
+        band = fstate is not None and fstate.mode == "band"
+        if self._learning or self._pending or self._vf is not None or (fstate and not band):
             return None
         h = np.diff(t, prepend=self._t_prev)
         if not (np.all(h > 0.0) and np.all(h <= self._jump_at)):
             return None
         inputs = self.inputs
-        tau = RAW if inputs.drive is None else self._law(RAW, DQ)
+        if fstate is not None:  # StandstillFriction.propose, over all samples
+            tau = fstate.gains * RAW - fstate.sliding(DQ)
+        else:
+            tau = RAW if inputs.drive is None else self._law(RAW, DQ)
         x = tau * inputs.inv_limit
         if not np.all(np.einsum("ij,ij->i", x, x) < 1.0):  # out of range: the per-sample rules
             return None
@@ -336,6 +343,11 @@ class MomentumObserver(ExternalTorqueEstimator):
         if R is None:
             return None
         S = self._batch_std(Q)
+        if fstate is not None:  # the band's std, low-passed like the estimate (_noise_std)
+            band_std = (1.0 - np.abs(np.tanh(DQ * fstate.inv_eps))) * (fstate.level / SQRT3)
+            f = lowpass_series(h, self.settle_time / 3.0, band_std, self._fstd)
+            fstate.std, self._fstd = band_std[-1].copy(), f[-1].copy()
+            S = f if S is None else np.sqrt(S * S + f * f)
         F = np.zeros((len(t), 3), dtype=bool)
         F[:, 0] = h > self._gap_limit
         F[:, 1] = t >= self._t_valid

@@ -35,6 +35,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from forcesense._core import default_threads
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError
 from forcesense.recording import Recording
@@ -371,33 +372,50 @@ class ContactMonitor:
         if not getattr(est, "last_run_batched", False):
             return None
         tau, valid = series.tau_ext, np.ascontiguousarray(series.valid, dtype=bool)
-        wrench = w_ok = detected = level = None
-        if self.contact is not None:
-            wrench, w_ok = self.contact.solve_many(rec.q, tau, series.std, valid)
-        events: list[CollisionEvent] = []
+        std = series.std
+        wrench = None if self.contact is None else np.full((n, 6), np.nan)
+        w_ok = None if self.contact is None else np.zeros(n, dtype=bool)
         det = self.detector
-        if det is not None:
-            detected, level = np.zeros(n, dtype=bool), np.zeros(n)
-            t, Q, DQ = rec.t, np.ascontiguousarray(rec.q), np.ascontiguousarray(rec.dq)
-            DDQ = None if rec.ddq is None else np.ascontiguousarray(rec.ddq)
-            k, core = 0, det._core
-            while k < n:
-                if core is not None and det._active is None:  # steady samples, compiled
-                    k = core.run(t, Q, DQ, DDQ, tau, valid, level, k)
-                    if k >= n:
-                        break
-                before = det._last
-                st = det._step(float(t[k]), Q[k], DQ[k], None if DDQ is None else DDQ[k],
-                               tau[k], bool(valid[k]))  # fmt: skip
-                detected[k], level[k] = st.detected, st.level
-                if det._last is not before and det._last is not None:
-                    events.append(det._last)
-                k += 1
-            if det._active is not None:
-                events.append(det._final(None))
-        if progress is not None:
-            progress(n, n)
+        detected = None if det is None else np.zeros(n, dtype=bool)
+        level = None if det is None else np.zeros(n)
+        events: list[CollisionEvent] = []
+        t, Q, DQ = rec.t, np.ascontiguousarray(rec.q), np.ascontiguousarray(rec.dq)
+        DDQ = None if rec.ddq is None else np.ascontiguousarray(rec.ddq)
+        every = max(n // 100, 1)
+        for c0 in range(0, n, every):  # the wrench and the detector in 1 % chunks
+            c1 = min(n, c0 + every)
+            if self.contact is not None and wrench is not None and w_ok is not None:
+                part = None if std is None else std[c0:c1]
+                wrench[c0:c1], w_ok[c0:c1] = self.contact.solve_many(
+                    Q[c0:c1], tau[c0:c1], part, valid[c0:c1])  # fmt: skip
+            if det is not None and detected is not None and level is not None:
+                self._detect_chunk(det, t, Q, DQ, DDQ, tau, valid, c0, c1, detected, level,
+                                   events)  # fmt: skip
+            if progress is not None:
+                progress(c1, n)
+        if det is not None and det._active is not None:
+            events.append(det._final(None))
         for arr in (wrench, w_ok, detected, level):
             if arr is not None:
                 arr.setflags(write=False)
         return MonitorLog(series, wrench, w_ok, detected, level, tuple(events))
+
+    @staticmethod
+    def _detect_chunk(det: CollisionDetector, t: FloatArray, Q: FloatArray, DQ: FloatArray,
+                      DDQ: FloatArray | None, tau: FloatArray, valid: np.ndarray, c0: int,
+                      c1: int, detected: np.ndarray, level: FloatArray,
+                      events: list[CollisionEvent]) -> None:  # fmt: skip
+        """The detector over samples c0..c1−1: compiled while steady, else its Python step."""
+        k, core, threads = c0, det._core, default_threads()
+        while k < c1:
+            if core is not None and det._active is None:  # steady samples, compiled
+                k = core.run(t, Q, DQ, DDQ, tau, valid, level, k, c1, threads)
+                if k >= c1:
+                    break
+            before = det._last
+            st = det._step(float(t[k]), Q[k], DQ[k], None if DDQ is None else DDQ[k], tau[k],
+                           bool(valid[k]))  # fmt: skip
+            detected[k], level[k] = st.detected, st.level
+            if det._last is not before and det._last is not None:
+                events.append(det._last)
+            k += 1
