@@ -156,7 +156,10 @@ def lowpass_series(h: FloatArray, tc: float, x: FloatArray, y0: FloatArray) -> F
     """y_k = a_k·y_{k−1} + (1 − a_k)·x_k, a_k = exp(−h_k/max(tc, h_k)), from y_{−1} = y0.
 
     Args:
-        h: (N,) intervals [s]. tc: the time constant [s]. x: (N, n) inputs. y0: (n,) start.
+        h: (N,) intervals [s].
+        tc: the time constant [s].
+        x: (N, n) inputs.
+        y0: (n,) the output before the first sample.
 
     Returns:
         (N, n) outputs, those of the per-sample rule (compiled where built).

@@ -345,7 +345,8 @@ class MomentumObserver(ExternalTorqueEstimator):
         S = self._batch_std(Q)
         if fstate is not None:  # the band's std, low-passed like the estimate (_noise_std)
             band_std = (1.0 - np.abs(np.tanh(DQ * fstate.inv_eps))) * (fstate.level / SQRT3)
-            f = lowpass_series(h, self.settle_time / 3.0, band_std, self._fstd)
+            start = band_std[0] if self._fstd is None else self._fstd
+            f = lowpass_series(h, self.settle_time / 3.0, band_std, start)
             fstate.std, self._fstd = band_std[-1].copy(), f[-1].copy()
             S = f if S is None else np.sqrt(S * S + f * f)
         F = np.zeros((len(t), 3), dtype=bool)

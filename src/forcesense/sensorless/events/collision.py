@@ -36,9 +36,9 @@ first samples; the state's isolation is refreshed every sample and the final one
 ``on_release`` and :meth:`CollisionDetector.run`.
 
 **Localizer** (``localizer=``): the final isolation is refined by a surface point contact fit
-(docs/sensorless.md, *Collision detection: the localizer*). **Identification and reactions.** ``identify(link, q, tau_ext)`` runs while a collision is
-active (every ``identify_every`` samples); ``on_collision(event)`` once at detection and
-``on_release(event)`` once at its end: the caller decides (stop, retract, comply).
+(docs/sensorless.md, *Collision detection: the localizer*). **Identification and reactions.**
+``identify(link, q, tau_ext)`` runs while a collision is active (every ``identify_every``
+samples); ``on_collision(event)`` once at detection, ``on_release(event)`` once at its end.
 """
 
 from __future__ import annotations
