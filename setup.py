@@ -59,7 +59,10 @@ class _BuildCore(build_ext):
 _core = Extension(
     "forcesense._core._fast",
     sources=["src/forcesense/_core/fast.cpp"],
-    depends=[f"src/forcesense/_core/{h}.hpp" for h in ("common", "detector", "wrench")],
+    depends=[
+        f"src/forcesense/_core/{h}.hpp"
+        for h in ("common", "detector", "monitor", "observer", "wrench")
+    ],
     language="c++",
     define_macros=[
         ("NDEBUG", None),

@@ -146,3 +146,78 @@ def test_the_monitors_batch_run_is_its_per_sample_path(robot, recording, model_t
         (e.onset, e.detected_at, e.released_at) for e in per_sample.events
     ]
     assert len(batch.events) >= 2
+
+
+def same_state(a, b):
+    np.testing.assert_allclose(b.estimate.tau_ext, a.estimate.tau_ext, rtol=0, atol=1e-12)
+    assert (a.estimate.gap, a.estimate.valid) == (b.estimate.gap, b.estimate.valid)
+    if a.wrench is None:
+        assert b.wrench is None
+    else:
+        np.testing.assert_allclose(b.wrench.vector, a.wrench.vector, rtol=1e-10, atol=1e-10,
+                                   equal_nan=True)  # fmt: skip
+        np.testing.assert_allclose(b.wrench.jacobian, a.wrench.jacobian, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(b.wrench.tau_ext, a.wrench.tau_ext, rtol=1e-12, atol=1e-14)
+        assert b.wrench.valid == a.wrench.valid and b.wrench.link == a.wrench.link
+        assert (a.wrench.weights is None) == (b.wrench.weights is None)
+        np.testing.assert_allclose(b.wrench.covariance, a.wrench.covariance, rtol=1e-9,
+                                   atol=1e-12, equal_nan=True)  # fmt: skip
+    if a.collision is None:
+        assert b.collision is None
+    else:
+        assert (a.collision.detected, a.collision.joints, a.collision.event) == (
+            b.collision.detected, b.collision.joints, b.collision.event)  # fmt: skip
+        assert b.collision.level == pytest.approx(a.collision.level, rel=1e-10, abs=1e-14)
+
+
+@pytest.mark.parametrize(
+    "contact_kw",
+    [None, {}, {"weighted": True}, {"max_std": 3.0}, {"weighted": True, "max_std": 3.0}],
+)
+@pytest.mark.parametrize("with_detector", [True, False])
+def test_the_fused_monitor_step_is_the_python_chain(robot, recording, contact_kw, with_detector):
+    from dataclasses import replace
+
+    from forcesense.errors import ForcesenseError
+    from forcesense.sensorless.contact.wrench import ContactWrenchEstimator
+    from forcesense.sensorless.events.monitor import ContactMonitor
+
+    th = thresholds(robot, True)
+    inputs = JointTorqueInput(robot, torque_noise=0.05)
+    seen = {"numpy": [], "compiled": []}
+
+    def monitor(backend):
+        contact = (
+            None
+            if contact_kw is None
+            else ContactWrenchEstimator(
+                robot, "panda_link7", (0.0, 0.0, 0.05), "force", torque_noise=0.05, **contact_kw
+            )
+        )
+        detector = (
+            CollisionDetector(robot, th, backend=backend, on_collision=seen[backend].append)
+            if with_detector
+            else None
+        )
+        return ContactMonitor(MomentumObserver(robot, inputs, gain=50.0, backend=backend),
+                              contact=contact, detector=detector)  # fmt: skip
+
+    mons = {b: monitor(b) for b in seen}
+    assert mons["compiled"]._fusable
+    samples = list(samples_of(recording))
+    for k, s in enumerate(samples):
+        if k == 900:  # malformed samples: refused the same way, nothing changed
+            for bad in (replace(s, ddq=s.ddq[:3]), replace(s, q=s.q * np.nan),
+                        replace(s, t=samples[10].t)):  # fmt: skip
+                for m in mons.values():
+                    with pytest.raises(ForcesenseError):
+                        m.update(bad)
+        if k == 1500 and contact_kw is not None:  # the point moves (after a localization)
+            for m in mons.values():
+                m.contact.set_point((0.0, 0.02, 0.04))
+        a, b = mons["numpy"].update(s), mons["compiled"].update(s)
+        same_state(a, b)
+    assert mons["compiled"]._fused is not None and mons["compiled"]._fused.steps > 0
+    if with_detector:
+        assert len(seen["numpy"]) >= 2
+        assert [e.detected_at for e in seen["numpy"]] == [e.detected_at for e in seen["compiled"]]

@@ -112,7 +112,8 @@ def test_a_push_already_there_is_never_tared_away(panda):
     mon = monitor(panda, TareSettings(auto=True))
     log = mon.run(rec)
     assert mon.tare_model.tare_times == []
-    np.testing.assert_array_equal(log.wrench, untared.wrench)
+    # (without a tare, run() takes the batch paths: the same numbers to rounding)
+    np.testing.assert_allclose(log.wrench, untared.wrench, rtol=1e-12, atol=1e-12)
     hold = (rec.t > 0.5) & (rec.t < 1.0)
     assert rmse(log.wrench[hold, :3] - FORCE) < 3.0  # the push is seen (error = the model's)
 
@@ -168,8 +169,9 @@ def test_reset_forgets_every_tare(panda, late):
         monitor(panda, tare=False).tare()
     # a monitor with a tare that never tares gives the numbers of one without
     rec = late[0]
-    np.testing.assert_array_equal(monitor(panda).run(rec).wrench,
-                                  monitor(panda, tare=False).run(rec).wrench)  # fmt: skip
+    np.testing.assert_allclose(monitor(panda).run(rec).wrench,
+                               monitor(panda, tare=False).run(rec).wrench, rtol=1e-12,
+                               atol=1e-12)  # fmt: skip
 
 
 def test_bad_tare_input(panda, late):

@@ -33,11 +33,12 @@ __all__ = [
     "default_threads",
     "detector_core",
     "lowpass_series",
+    "monitor_core",
     "point_force_core",
     "observer_core",
 ]
 
-INTERFACE = 3  # the compiled module's interface this Python code expects (fast.cpp says its own)
+INTERFACE = 4  # the compiled module's interface this Python code expects (fast.cpp says its own)
 
 
 def _load() -> tuple[Any, str]:
@@ -173,3 +174,19 @@ def lowpass_series(h: FloatArray, tc: float, x: FloatArray, y0: FloatArray) -> F
         y = a * y + (1.0 - a) * x[k]
         out[k] = y
     return out
+
+
+def monitor_core(observer: Any, detector: Any, point: Any, state_cls: type,
+                 wrench_cls: type) -> Any:  # fmt: skip
+    """ContactMonitor's fused per-sample step over compiled parts (None in NumPy).
+
+    Args:
+        observer: the observer's compiled core.
+        detector: the detector's compiled core, or None (no detector).
+        point: the point-force core, or None (no contact point).
+        state_cls: MonitorState.
+        wrench_cls: ContactWrenchEstimate.
+    """
+    if _FAST is None:
+        return None
+    return _FAST.Monitor(observer, detector, point, state_cls, wrench_cls)

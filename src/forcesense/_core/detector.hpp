@@ -59,6 +59,7 @@ struct Detector {
   double release, still_velocity, baseline_time, still_grace, onset_fraction;
   int debounce;
   bool localizer;
+  bool active = false;  // a collision is active: the Python path takes every sample
   State s, saved;
   // the fields of the CollisionState the Python side keeps (from its last event)
   py::object onset = py::none(), detected_at = py::none(), latency = py::none(), cls;
@@ -99,6 +100,7 @@ struct Detector {
     s.thr_rest = s.base = s.smooth = s.base_q = s.acc = zero;
     onset = detected_at = latency = py::none();
     events = py::int_(0);
+    active = false;
   }
 
   // The model rows of φ: |Y(q, q̇, q̈)|·|π| and |Y|·(m on m·c).
@@ -220,7 +222,7 @@ struct Detector {
   // the sample. Leaves level, alarm and thr for the caller.
   bool advance(double t, const double *qp, const double *dqp, const double *ddq,
                const double *taup, const double *pre = nullptr) {
-    if (!std::isnan(s.t) && !(t > s.t)) return false;
+    if (active || (!std::isnan(s.t) && !(t > s.t))) return false;
     Eigen::Map<const Vec> Q(qp, nv), DQ(dqp, nv), T(taup, nv);
     saved = s;
     const double dt = std::isnan(s.t) ? 0.0 : t - s.t;
@@ -297,7 +299,12 @@ struct Detector {
       ddq = ddq_arr.data();
     }
     if (!advance(t, q.data(), dq.data(), ddq, tau.data())) return py::none();
-    // a CollisionState (frozen dataclass) filled without __init__, as the Python path does
+    return state(t);
+  }
+
+  // The CollisionState of the sample advance() just took (a frozen dataclass filled without
+  // __init__, as the Python path does).
+  py::object state(double t) const {
     py::tuple joints(alarm.size());
     for (size_t i = 0; i < alarm.size(); ++i) joints[i] = py::int_(alarm[i]);
     py::object state = cls.attr("__new__")(cls);
@@ -359,9 +366,10 @@ struct Detector {
     return stop;
   }
 
-  void set_event(py::object on, py::object at, py::object lat, py::object count) {
+  void set_event(py::object on, py::object at, py::object lat, py::object count, bool now) {
     onset = std::move(on), detected_at = std::move(at), latency = std::move(lat);
     events = std::move(count);
+    active = now;
   }
 
   static py::object opt_arr(const Vec &v) {

@@ -34,6 +34,41 @@ struct PointForce {
     fid = static_cast<pinocchio::FrameIndex>(frame);
   }
 
+  // One sample: J_c's linear rows (weighted by w when given) into L (3, nv), w∘τ into tw,
+  // the force into W (3,); false where the trace bound does not clear (the SVD path decides).
+  template <class Mat3, class VecT>
+  bool solve_one(Data &data, pinocchio::Data::Matrix6x &J, const double *qp, const double *tp,
+                 double floor2, const double *wp, Mat3 &L, VecT &tw, double *W) const {
+    Eigen::Map<const Eigen::VectorXd> q(qp, nv), t0(tp, nv);
+    J.setZero();
+    pinocchio::computeFrameJacobian(model, data, q, fid, pinocchio::LOCAL_WORLD_ALIGNED, J);
+    L = J.topRows<3>();
+    tw = t0;
+    if (wp != nullptr) {
+      Eigen::Map<const Eigen::RowVectorXd> w(wp, nv);
+      for (int r = 0; r < 3; ++r) L.row(r) = L.row(r).cwiseProduct(w);
+      tw = t0.cwiseProduct(w.transpose());
+    }
+    double a00 = L.row(0).dot(L.row(0)), a01 = L.row(0).dot(L.row(1)),
+           a02 = L.row(0).dot(L.row(2)), a11 = L.row(1).dot(L.row(1)),
+           a12 = L.row(1).dot(L.row(2)), a22 = L.row(2).dot(L.row(2));
+    const double b0 = L.row(0).dot(tw), b1 = L.row(1).dot(tw), b2 = L.row(2).dot(tw);
+    const double tr = a00 + a11 + a22;
+    a00 += lam, a11 += lam, a22 += lam;
+    const double c00 = a11 * a22 - a12 * a12, c01 = a02 * a12 - a01 * a22,
+                 c02 = a01 * a12 - a02 * a11, c11 = a00 * a22 - a02 * a02,
+                 c12 = a01 * a02 - a00 * a12, c22 = a00 * a11 - a01 * a01;
+    const double det = a00 * c00 + a01 * c01 + a02 * c02;
+    if (!(det > 0.0)) return false;
+    const double s2 = det / (c00 + c11 + c22) - lam;
+    if (!(s2 > rtol2 * tr && s2 > floor2)) return false;
+    const double inv = 1.0 / det;
+    W[0] = (c00 * b0 + c01 * b1 + c02 * b2) * inv;
+    W[1] = (c01 * b0 + c11 * b1 + c12 * b2) * inv;
+    W[2] = (c02 * b0 + c12 * b1 + c22 * b2) * inv;
+    return true;
+  }
+
   // (W (N, 3) [N] world axes, ok (N,)): ok false where the Python path must solve. WEIGHT:
   // (N, nv) per-joint weights w of the weighted solve (J·diag(w), w∘τ), or empty: none.
   py::tuple run(CArr Q, CArr TAU, CArr floor2, CArr WEIGHT, int threads) const {
@@ -53,46 +88,14 @@ struct PointForce {
       {
         Data data(model);
         pinocchio::Data::Matrix6x J(6, nv);
+        Eigen::Matrix<double, 3, Eigen::Dynamic> L(3, nv);
         Eigen::VectorXd tw(nv);
 #pragma omp for schedule(static)
         for (py::ssize_t k = 0; k < n; ++k) {
-          Eigen::Map<const Eigen::VectorXd> q(qp + k * nv, nv), t0(tp + k * nv, nv);
-          J.setZero();
-          pinocchio::computeFrameJacobian(model, data, q, fid, pinocchio::LOCAL_WORLD_ALIGNED,
-                                          J);
-          tw = t0;
-          if (wp != nullptr) {
-            Eigen::Map<const Eigen::RowVectorXd> w(wp + k * nv, nv);
-            for (int r = 0; r < 3; ++r) J.row(r) = J.row(r).cwiseProduct(w);
-            tw = t0.cwiseProduct(w.transpose());
-          }
-          const auto &tau = tw;
-          const auto L = J.topRows<3>();
-          double a00 = L.row(0).dot(L.row(0)), a01 = L.row(0).dot(L.row(1)),
-                 a02 = L.row(0).dot(L.row(2)), a11 = L.row(1).dot(L.row(1)),
-                 a12 = L.row(1).dot(L.row(2)), a22 = L.row(2).dot(L.row(2));
-          const double b0 = L.row(0).dot(tau), b1 = L.row(1).dot(tau), b2 = L.row(2).dot(tau);
-          const double tr = a00 + a11 + a22;
-          a00 += lam, a11 += lam, a22 += lam;
-          const double c00 = a11 * a22 - a12 * a12, c01 = a02 * a12 - a01 * a22,
-                       c02 = a01 * a12 - a02 * a11, c11 = a00 * a22 - a02 * a02,
-                       c12 = a01 * a02 - a00 * a12, c22 = a00 * a11 - a01 * a01;
-          const double det = a00 * c00 + a01 * c01 + a02 * c02;
-          bool good = det > 0.0;
-          if (good) {
-            const double s2 = det / (c00 + c11 + c22) - lam;
-            good = s2 > rtol2 * tr && s2 > fp[k];
-          }
-          okp[k] = good;
           double *w = o + 3 * k;
-          if (good) {
-            const double inv = 1.0 / det;
-            w[0] = (c00 * b0 + c01 * b1 + c02 * b2) * inv;
-            w[1] = (c01 * b0 + c11 * b1 + c12 * b2) * inv;
-            w[2] = (c02 * b0 + c12 * b1 + c22 * b2) * inv;
-          } else {
-            w[0] = w[1] = w[2] = 0.0;
-          }
+          okp[k] = solve_one(data, J, qp + k * nv, tp + k * nv, fp[k],
+                             wp == nullptr ? nullptr : wp + k * nv, L, tw, w);
+          if (!okp[k]) w[0] = w[1] = w[2] = 0.0;
         }
       }
     }

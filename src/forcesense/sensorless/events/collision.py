@@ -261,12 +261,13 @@ class CollisionDetector:
          self._smooth, self._base_q, self._acc) = core.get_state()  # fmt: skip
 
     def _push(self, core: Any) -> None:  # the attributes into the compiled step
-        f, ev = self._features, self._last  # (it runs only while no collision is active)
+        f, ev = self._features, self._last  # (the compiled step runs only while none is active)
         core.set_state((self._t, f.t, f._dt, f._decay, f._a, f.env, getattr(f, "_now", None),
                         f.dq_prev, f.ddq, self._count, self._n_base, self._still, self._moved,
                         self._onset_t, self._thr_rest, self._base, self._smooth, self._base_q,
                         self._acc))  # fmt: skip
-        core.set_event(*(ev.onset, ev.detected_at, ev.latency) if ev else (None,) * 3, self._events)
+        core.set_event(*(ev.onset, ev.detected_at, ev.latency) if ev else (None,) * 3, self._events,
+                       self._active is not None)  # fmt: skip
 
     def _dev_thr(self, thr: FloatArray) -> FloatArray:
         """Standstill thresholds [N·m], widened by the growth of θ since the robot stopped."""

@@ -32,13 +32,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
-from forcesense._core import default_threads
+from forcesense._core import default_threads, monitor_core, point_force_core
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError
 from forcesense.recording import Recording
+from forcesense.sensorless.contact.solve import solve_weights
 from forcesense.sensorless.contact.wrench import ContactWrenchEstimate, ContactWrenchEstimator
 from forcesense.sensorless.estimation.estimator import ExternalTorqueEstimator, checked_time
 from forcesense.sensorless.estimation.inputs import check_plausible_recording
@@ -139,10 +141,21 @@ class ContactMonitor:
         # the model-based estimators share their checked arrays (one check for all three parts)
         self._fast = estimator if isinstance(estimator, ExternalTorqueEstimator) else None
         self._state: MonitorState | None = None  # the last output (repeated for a held sample)
+        # the compiled fused step: a compiled observer, detector and point force, no tare
+        est = self._fast
+        self._fusable = (
+            tare is None and getattr(est, "backend", "") == "compiled"
+            and (detector is None or detector._core is not None)
+            and (contact is None or contact._batchable())
+        )  # fmt: skip
+        self._fused: Any = None
+        self._fused_parts: tuple[Any, Any] = (None, None)
+        self._fused_next = self._fusable
 
     def reset(self) -> None:
         """Forget the history of every part (a new recording)."""
         self._state = None
+        self._unfuse()
         self.estimator.reset()
         if self.detector is not None:
             self.detector.reset()
@@ -171,9 +184,20 @@ class ContactMonitor:
             ShapeError/NonFiniteError: a malformed ``sample.ddq`` (or estimate); InputError:
             time not increasing (detector).
         """
+        fused, contact = self._fused, self.contact
+        steady = (
+            fused is not None
+            and fused.armed
+            and (contact is None or contact._point_core is self._fused_parts[0])
+        )  # (set_point)
+        if steady or (self._fused_next and self._arm_fused()):
+            out = self._fused.update(sample)
+            if out is not None:
+                return out if type(out) is MonitorState else self._finish(sample, *out)
         est = self._fast
         if est is None:
             return self._generic(sample)
+        self._unfuse()
         t = checked_time(sample.t)
         q, dq, raw = est.inputs.arrays(sample)
         ddq = sample.ddq
@@ -186,6 +210,75 @@ class ContactMonitor:
                 raise InputError(f"sample.ddq holds absurdly large values (t = {t!r} s)",
                                  field="sample.ddq")  # fmt: skip
         return self._step(t, q, dq, raw, ddq)
+
+    def _unfuse(self) -> None:
+        """Before a sample in Python: the fused step's last state taken over, the step disarmed."""
+        fused = self._fused
+        if fused is not None and fused.armed:
+            if fused.steps:
+                self._state = fused.last_state
+            fused.disarm()
+        self._fused_next = self._fusable
+
+    def _arm_fused(self) -> bool:
+        """Arm the fused compiled step when every part can take the next samples."""
+        self._fused_next = False
+        est, contact, det = self._fast, self.contact, self.detector
+        est._sync()  # type: ignore[union-attr]
+        if not est._arm():  # type: ignore[union-attr]
+            return False
+        floor2, weights, point = 0.0, np.zeros(0), None
+        base: dict[str, Any] = {}
+        if contact is not None:
+            if contact._point_core is None:
+                contact._point_core = point_force_core(contact._model, contact._fid,
+                                                       contact._setup["lam"],
+                                                       contact._setup["rtol2"])  # fmt: skip
+            point = contact._point_core
+            floor2, weights, base = self._point_constants(contact, est._fast_std)  # type: ignore[union-attr]
+        parts = (point, None if det is None else det._core)
+        if self._fused is None or any(
+            a is not b for a, b in zip(parts, self._fused_parts, strict=True)
+        ):
+            self._fused = monitor_core(est._core, parts[1], point, MonitorState,  # type: ignore[union-attr]
+                                       ContactWrenchEstimate)  # fmt: skip
+            self._fused_parts = parts
+        self._fused.arm(floor2, weights, base)
+        return True
+
+    @staticmethod
+    def _point_constants(contact: ContactWrenchEstimator, std: FloatArray | None
+                         ) -> tuple[float, FloatArray, dict[str, Any]]:  # fmt: skip
+        """floor², weights and the static fields of the point force (solve.solve_wrench)."""
+        noise, big = contact._noise_of(std)
+        setup = contact._setup
+        got = solve_weights(noise) if contact._weigh else None
+        base: dict[str, Any] = dict(setup["fast"], damping=setup["lam"], noise=noise)
+        weights = np.zeros(0)
+        if got is not None:
+            weights, c = got
+            base["noise"], base["weights"] = contact._unit * (1.0 / c), weights
+            big = 1.0 / c if contact._max_std is not None else math.nan
+        floor2 = 0.0
+        if contact._max_std is not None and base["noise"] is not None:
+            floor2 = (big / contact._max_std) ** 2
+            floor2 = floor2 if floor2 == floor2 else math.inf
+        return floor2, np.ascontiguousarray(weights, dtype=float), base
+
+    def _finish(self, sample: JointSample, e: ExternalTorqueEstimate,
+                wrench: ContactWrenchEstimate | None) -> MonitorState:  # fmt: skip
+        """A sample the fused step estimated but could not finish: the rest in Python."""
+        self._unfuse()
+        t, q, dq, ddq = e.t, sample.q, sample.dq, sample.ddq  # checked by the fused step
+        tau, std, valid = e.tau_ext, e.std, e.valid
+        if wrench is None and self.contact is not None:
+            noise, big = self.contact._noise_of(std)
+            wrench = self.contact._solve_checked(q, tau, noise, big, t, valid)
+        collision = None
+        if self.detector is not None:
+            collision = self.detector._step(t, q, dq, ddq, tau, valid)
+        self._state = MonitorState(e, wrench, collision)
+        return self._state
 
     def _generic(self, sample: JointSample) -> MonitorState:
         """:meth:`update` for an estimator other than a model-based one."""
