@@ -1,429 +1,519 @@
-"""Benchmark: speed of the external joint torque estimators (7-joint Panda, one core).
+"""Benchmark: speed of the whole sensorless chain (ContactMonitor), beside its floor and a peer.
 
-Figures, on a recording of the MuJoCo twin (random smooth motion, typical sensors without
-torque offsets, K_O = 50 /s):
+Workload: the 7-joint Panda, a recording of the MuJoCo twin at 1 kHz (random smooth motion,
+typical sensors without torque offsets), torques as the input (σ_τ = 0.05 N·m), K_O = 50 /s,
+a point force at ``panda_link8`` (λ = 1e-6) and collision detection with thresholds
+calibrated (``calibrate_thresholds``) on the first half of the recording, **model terms on**
+(``needs_model`` is asserted; should a seed's calibration drop them, mass = 0.05 and
+com = 0.005 are set by hand and the output says so). The figures are taken on the second half.
+``--quick`` runs the same configuration, shorter (4 s: 2000 timed samples, 3 rounds). Every
+table is timed in interleaved rounds in one process (each round runs every contender once over
+all its samples, the order rotated; the figure is the median over rounds).
 
-* median µs per ``MomentumObserver.update`` (one sample: checks, observer, std), per ``step``
-  (the same without the sample/estimate objects), with currents + drive + velocity filter, and
-  per ``InverseDynamicsResidual.update``;
-* replay rate of ``run(recording)`` [samples/s].
+Figures:
 
-Beside them, measured in the same run on the same samples:
+* **per sample** [µs] and × the floor: (a) the floor, the monitor's five Pinocchio calls from
+  Python (``computeCoriolisMatrix``, ``computeGeneralizedGravity``, ``rnea`` on a gravity-free
+  copy for M·v, ``computeFrameJacobian`` LOCAL_WORLD_ALIGNED, ``computeJointTorqueRegressor``);
+  (b) ``ContactMonitor.update`` with the compiled backend (observer and detector), (c) with
+  ``backend="numpy"``; (d) ``MomentumObserver.update`` alone; (e) the peer, the chain written
+  plainly over Pinocchio: the exact observer of bench_observer_speed, the damped point force
+  (J·Jᵀ + λI)·f = J·r by ``numpy.linalg.solve`` on J's linear rows, θ = c·φ on the same five
+  features with their envelope, alarm |r| > θ, level max |r|/θ. Its simplifications: no input
+  checks, no std, no validity gating, no standstill channel, no onset/debounce/events, no SVD
+  fallback, fresh arrays per sample; (f) ``InverseDynamicsResidual.update``;
+* **batch** [samples/s]: ``ContactMonitor.run(rec)`` compiled and numpy (the wrench's
+  ``solve_many`` follows the process backend, ``forcesense._core.BACKEND``, in both),
+  ``MomentumObserver.run``, and the floor loop; a fresh monitor per run (as the CLI's), and
+  one that has run before (its lazily built point-force core exists). Agreement of run with
+  the per-sample update loop (two torque bumps added, so that collisions are detected):
+  detected flags identical, levels ≤ 1e-9 relative, wrench ≤ 1e-9 N;
+* **recording length**: ``ContactMonitor.run`` (warm) on 1, 2, 4, 8 × a base length, µs/sample
+  and max/min of those (1.00 = linear);
+* **degrees of freedom**: UR5 (6), Panda (7) (bundled), Baxter (19), Talos full v2 (44) (from
+  example-robot-data) on smooth synthetic motion, τ = RNEA + noise (no simulator), hand-built
+  thresholds with model terms, the contact at the last link: floor, update, ratio, run.
 
-* **baseline**: a straightforward momentum observer (per sample M by ``pin.crba``, C by
-  ``computeCoriolisMatrix``, g by ``computeGeneralizedGravity``, p = M·q̇ and the explicit-Euler
-  De Luca update in plain numpy);
-* **peer**: the same computation with iDynTree (``KinDynComputations``: mass matrix, bias
-  forces, gravity), if the ``idyntree`` package is installed (the ``bench`` extra; without it
-  the output says "peer not installed" and its rows read n/a). iDynTree has no Coriolis matrix,
-  so Cᵀ·q̇ = Ṁ·q̇ − C·q̇ with Ṁ ≈ (M_k − M_{k−1})/h.
+Targets (issue 21): ``ContactMonitor.update`` ≤ 1.5 × the floor of its Pinocchio calls (one
+core); ``ContactMonitor.run`` ≥ 300,000 samples/s on all cores of the process (printed).
 
-* the whole chain, median µs per ``ContactMonitor.update`` (observer + point force at the
-  flange + collision detection with thresholds calibrated on the first half of the recording),
-  beside the same chain written plainly (the baseline observer, ``numpy.linalg.lstsq`` on the
-  flange Jacobian from ``pin.computeFrameJacobian``, |r| > θ) and with iDynTree (its observer
-  and its frame Jacobian, ``lstsq``, |r| > θ).
-
-Targets: one update of the whole chain (observer + contact wrench + detection) ≤ 15 µs median,
-replay ≥ 100,000 samples/s. The chain is not there: about 32–39 µs (the plain chain and
-iDynTree's are as slow), of which the dynamics-library calls are 5–9 µs (printed: Pinocchio's
-calls alone); the rest is the interpreter's cost of some 60 small numpy operations and objects
-per sample. Meeting 15 µs needs the per-sample arithmetic in compiled code (one fused kernel),
-not a further rearrangement in Python.
+Absolute times drift by tens of percent between runs on a shared machine; the ratios, taken in
+the same rounds, are what to compare.
 
 Usage::
 
-    python benchmarks/bench_estimator_speed.py [--quick] [--seed N] [--json] [--duration S]
+    python benchmarks/bench_estimator_speed.py [--quick] [--seed N] [--json] [--rounds R]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import time
 from collections.abc import Callable
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core per process unless asked
 
 import numpy as np
 import pinocchio as pin
 
-from forcesense.robot import load_robot
+import forcesense._core as core
+from forcesense.recording import Recording
+from forcesense.robot import RobotModel, load_robot
 from forcesense.sensorless.contact.wrench import ContactWrenchEstimator
 from forcesense.sensorless.estimation.inputs import JointTorqueInput
 from forcesense.sensorless.estimation.observer import MomentumObserver
 from forcesense.sensorless.estimation.residual import InverseDynamicsResidual
-from forcesense.sensorless.estimation.samples import samples_of
+from forcesense.sensorless.estimation.samples import JointSample, samples_of
 from forcesense.sensorless.events import CollisionDetector, calibrate_thresholds
 from forcesense.sensorless.events.monitor import ContactMonitor
+from forcesense.sensorless.events.thresholds import CollisionThresholds
 from forcesense.sim import JointReference, SensorSuite, simulate
 
-TARGET_UPDATE_US = 15.0
-TARGET_REPLAY = 100_000.0
 GAIN = 50.0
-PEER_MISSING = "peer not installed: idyntree (pip install 'forcesense[bench]'); its rows read n/a"
+TORQUE_NOISE = 0.05
+LAM = 1e-6
+TARGET_UPDATE_RATIO = 1.5
+TARGET_RUN = 300_000.0
+RATE = 1000.0
+ERD = Path(pin.__file__).resolve().parents[4] / "share" / "example-robot-data" / "robots"
+BIG = {  # nv → (name, URDF under example-robot-data)
+    19: ("baxter", "baxter_description/urdf/baxter.urdf"),
+    44: ("talos", "talos_data/robots/talos_full_v2.urdf"),
+}
+COMPILED = core.BACKEND == "compiled"
+LWA = pin.LOCAL_WORLD_ALIGNED
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true", help="1 s of samples instead of 10 s")
+    p.add_argument("--quick", action="store_true", help="4 s recording (2000 timed), 3 rounds")
     p.add_argument("--seed", type=int, default=0, help="random seed")
-    p.add_argument("--json", action="store_true", help="print a JSON dict instead of a table")
-    p.add_argument("--duration", type=float, default=None, help="recorded time [s]")
+    p.add_argument("--json", action="store_true", help="print a JSON dict instead of the tables")
+    p.add_argument("--rounds", type=int, default=None, help="interleaved rounds (default 7)")
     return p.parse_args(argv)
 
 
-def per_call_us(fn: Callable[[int], Any], n: int) -> float:
-    """Median wall time [µs] of fn(k) over k = 0..n-1 (each call timed alone)."""
-    clock = time.perf_counter_ns
-    times = []
-    for k in range(n):
-        t0 = clock()
-        fn(k)
-        times.append(clock() - t0)
-    return statistics.median(times) / 1e3
+# ----------------------------------------------------------------------------- timing
+def rounds_median(fns: dict[str, Callable[[], float]], rounds: int) -> dict[str, float]:
+    """Median over ``rounds`` of the seconds each fn() reports; order rotated each round.
 
-
-def interleaved_us(fns: dict[str, Callable[[int], Any]], n: int) -> dict[str, float]:
-    """Median wall time [µs] per call of each fn(k), all fns taken in turn for each k.
-
-    A load spike on the machine then falls on every contender alike.
+    Each fn does its own untimed setup and returns the seconds of its timed part.
     """
-    clock = time.perf_counter_ns
-    times: dict[str, list[int]] = {name: [] for name in fns}
-    for k in range(n):
-        for name, fn in fns.items():
-            t0 = clock()
-            fn(k)
-            times[name].append(clock() - t0)
-    return {name: statistics.median(t) / 1e3 for name, t in times.items()}
+    names = list(fns)
+    times: dict[str, list[float]] = {k: [] for k in names}
+    for k in names:  # warm-up (caches, lazy imports), not counted
+        fns[k]()
+    for r in range(rounds):
+        s = r % len(names)
+        for k in names[s:] + names[:s]:
+            times[k].append(fns[k]())
+    return {k: statistics.median(v) for k, v in times.items()}
 
 
-def best_rate(fn: Callable[[], Any], n: int, repeat: int = 3) -> float:
-    """Samples per second of the best of ``repeat`` calls of fn() over n samples."""
-    best = min(_timed(fn) for _ in range(repeat))
-    return n / best
-
-
-def _timed(fn: Callable[[], Any]) -> float:
+def timed(fn: Callable[[], Any]) -> float:
     t0 = time.perf_counter()
     fn()
     return time.perf_counter() - t0
 
 
-class Straightforward:
-    """The baseline: the De Luca observer written plainly (explicit Euler, numpy)."""
+# ----------------------------------------------------------------------------- the chain
+class Setup:
+    """One robot's chain: its inputs, thresholds, contact frame; builds fresh monitors."""
 
-    def __init__(self, robot: Any, gain: float) -> None:
-        self.model, self.data, self.k = robot.model, robot.model.createData(), gain
+    def __init__(self, robot: RobotModel, thresholds: CollisionThresholds, frame: str) -> None:
+        if not thresholds.needs_model:  # the benchmark times the detector with its model terms
+            raise SystemExit(f"{robot.name}: thresholds without model terms")
+        self.robot, self.thresholds, self.frame = robot, thresholds, frame
+        self.inputs = JointTorqueInput(robot, torque_noise=TORQUE_NOISE)
+
+    def observer(self, backend: str | None = None) -> MomentumObserver:
+        """A fresh observer."""
+        return MomentumObserver(self.robot, self.inputs, gain=GAIN, backend=backend)
+
+    def monitor(self, backend: str | None = None) -> ContactMonitor:
+        """A fresh monitor: observer, point force at the frame, detector."""
+        r, noise = self.robot, TORQUE_NOISE
+        wrench = ContactWrenchEstimator(r, self.frame, np.zeros(3), "force", torque_noise=noise)
+        det = CollisionDetector(r, self.thresholds, backend=backend)
+        return ContactMonitor(self.observer(backend), contact=wrench, detector=det)
+
+
+class Floor:
+    """The monitor's five Pinocchio calls on one model (the floor)."""
+
+    def __init__(self, st: Setup) -> None:
+        m = st.robot.model
+        self.m, self.d = m, m.createData()
+        self.gm = st.inputs.gravity_model
+        self.gd = self.gm.createData()
+        self.m0 = pin.Model(m)
+        self.m0.gravity = pin.Motion.Zero()
+        self.d0 = self.m0.createData()
+        self.z = np.zeros(m.nv)
+        self.fid = st.robot.frame_id(st.frame)
+
+    def loop(self, rows: list) -> None:
+        """The five calls on every (t, q, v, tau, a) row."""
+        m, d, gm, gd, m0, d0, z, fid = self.m, self.d, self.gm, self.gd, self.m0, self.d0, \
+            self.z, self.fid  # fmt: skip
+        cor, grav, rnea = pin.computeCoriolisMatrix, pin.computeGeneralizedGravity, pin.rnea
+        jac, reg = pin.computeFrameJacobian, pin.computeJointTorqueRegressor
+        for _, q, v, _, a in rows:
+            cor(m, d, q, v)
+            grav(gm, gd, q)
+            rnea(m0, d0, q, z, v)
+            jac(m, d, q, fid, LWA)
+            reg(m, d, q, v, a)
+
+
+class Peer:
+    """The chain written plainly (module docstring, (e)): observer, point force, thresholds."""
+
+    def __init__(self, st: Setup) -> None:
+        self.f, self.k = Floor(st), GAIN
+        m = st.robot.model
+        pi = np.concatenate([m.inertias[i].toDynamicParameters() for i in range(1, m.njoints)])
+        self.abs_pi, self.mass_on_com = np.abs(pi), np.zeros_like(pi)
+        for b in range(m.njoints - 1):
+            self.mass_on_com[10 * b + 1 : 10 * b + 4] = pi[10 * b]
+        self.c = st.thresholds.matrix.T  # (5, nv)
+        self.release = st.thresholds.release_time
         self.reset()
 
     def reset(self) -> None:
         """Forget the state."""
-        self.t = None
-        self.r = np.zeros(self.model.nv)
+        self.t = self.p = self.u = self.env = None
+        self.r = np.zeros(self.f.z.shape)
 
-    def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """One sample → r [N·m]."""
-        M = pin.crba(self.model, self.data, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        C = np.array(pin.computeCoriolisMatrix(self.model, self.data, q, v))
-        g = np.array(pin.computeGeneralizedGravity(self.model, self.data, q))
-        p = M @ v
-        if self.t is None:
-            self.p0, self.integral = p, np.zeros_like(p)
-        else:
-            self.integral = self.integral + (tau + C.T @ v - g + self.r) * (t - self.t)
-            self.r = self.k * (p - self.integral - self.p0)
-        self.t = t
-        return self.r
-
-
-class IDynTreePeer:
-    """The same observer with iDynTree (M, bias forces, gravity; Ṁ by differences)."""
-
-    def __init__(self, robot: Any, gain: float) -> None:
-        import idyntree.swig as idt
-
-        loader = idt.ModelLoader()
-        if not loader.loadReducedModelFromString(robot.urdf.text, list(robot.joint_names)):
-            raise RuntimeError("iDynTree cannot load the URDF")
-        self.kd = idt.KinDynComputations()
-        self.kd.loadRobotModel(loader.model())
-        self.kd.setFrameVelocityRepresentation(idt.MIXED_REPRESENTATION)
-        n = self.kd.getNrOfDegreesOfFreedom()
-        self.M = idt.MatrixDynSize(6 + n, 6 + n)
-        self.bias = idt.FreeFloatingGeneralizedTorques(self.kd.model())
-        self.grav = idt.FreeFloatingGeneralizedTorques(self.kd.model())
-        self.gravity = np.asarray(robot.model.gravity.linear)
-        self.k, self.nv = gain, n
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget the state."""
-        self.t = None
-        self.r = np.zeros(self.nv)
-
-    def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """One sample → r [N·m]."""
-        kd = self.kd
-        kd.setRobotState(q, v, self.gravity)
-        kd.getFreeFloatingMassMatrix(self.M)
-        kd.generalizedBiasForces(self.bias)
-        kd.generalizedGravityForces(self.grav)
-        M = self.M.toNumPy()[6:, 6:]
-        g = self.grav.jointTorques().toNumPy()
-        cv = self.bias.jointTorques().toNumPy() - g
-        p = M @ v
-        if self.t is None:
-            self.p0, self.integral = p, np.zeros_like(p)
-        else:
+    def step(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+             a: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, bool]:  # fmt: skip
+        """One sample → (r [N·m], f [N], level, alarm)."""
+        fl = self.f
+        C = pin.computeCoriolisMatrix(fl.m, fl.d, q, v)
+        g = pin.computeGeneralizedGravity(fl.gm, fl.gd, q)
+        p = pin.rnea(fl.m0, fl.d0, q, fl.z, v)  # M(q)·v
+        u = tau + C.T @ v - g
+        if self.t is not None:
             h = t - self.t
-            ctv = (M - self.M_prev) @ v / h - cv  # Cᵀ·v = Ṁ·v − C·v
-            self.integral = self.integral + (tau + ctv - g + self.r) * h
-            self.r = self.k * (p - self.integral - self.p0)
-        self.t, self.M_prev = t, M
-        return self.r
+            e = math.exp(-self.k * h)
+            self.r = e * self.r + (1.0 - e) * ((p - self.p) / h - self.u)
+            decay = math.exp(-h / self.release)
+        r = self.r
+        J = pin.computeFrameJacobian(fl.m, fl.d, q, fl.fid, LWA)[:3]
+        f = np.linalg.solve(J @ J.T + LAM * np.eye(3), J @ r)
+        y = np.abs(pin.computeJointTorqueRegressor(fl.m, fl.d, q, v, a))
+        phi = np.stack([np.ones_like(v), np.abs(v), np.abs(a), y @ self.abs_pi,
+                        y @ self.mass_on_com])  # fmt: skip
+        self.env = phi if self.t is None else np.maximum(self.env * decay, phi)
+        theta = np.sum(self.c * self.env, axis=0)
+        ratio = np.abs(r) / theta
+        self.t, self.p, self.u = t, p, u
+        return r, f, float(ratio.max()), bool(np.any(ratio > 1.0))
 
 
-class PlainChain:
-    """Observer + flange force by ``numpy.linalg.lstsq`` + |r| > θ, written plainly."""
-
-    def __init__(self, observer: Any, jacobian: Callable[[np.ndarray], np.ndarray],
-                 threshold: np.ndarray) -> None:  # fmt: skip
-        self.observer, self.jacobian, self.threshold = observer, jacobian, threshold
-
-    def reset(self) -> None:
-        """Forget the state."""
-        self.observer.reset()
-
-    def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> tuple:
-        """One sample → (r, force, alarm)."""
-        r = self.observer.update(t, q, v, tau)
-        f = np.linalg.lstsq(self.jacobian(q).T, r, rcond=None)[0]
-        return r, f, bool(np.any(np.abs(r) > self.threshold))
+def rows_of(rec: Recording) -> list:
+    return list(zip(rec.t.tolist(), rec.q, rec.dq, rec.tau, rec.ddq, strict=True))
 
 
-def pin_jacobian(robot: Any, frame: str) -> Callable[[np.ndarray], np.ndarray]:
-    """The map q → 3×nv translational Jacobian of ``frame`` (world axes), by Pinocchio."""
-    model, data, fid = robot.model, robot.model.createData(), robot.frame_id(frame)
-    return lambda q: pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+def update_loop(make: Callable[[], Any], samples: list[JointSample]) -> float:
+    upd = make().update  # a fresh estimator per round, not timed
+    t0 = time.perf_counter()
+    for s in samples:
+        upd(s)
+    return time.perf_counter() - t0
 
 
-def idyntree_jacobian(peer: IDynTreePeer, frame: str) -> Callable[[np.ndarray], np.ndarray]:
-    """The same Jacobian by iDynTree, at the state the peer observer last set."""
-    import idyntree.swig as idt
-
-    kd, n = peer.kd, peer.nv
-    J = idt.MatrixDynSize(6, 6 + n)
-    idx = kd.getFrameIndex(frame)
-
-    def jac(q: np.ndarray) -> np.ndarray:
-        kd.getFrameFreeFloatingJacobian(idx, J)
-        return J.toNumPy()[:3, 6:]
-
-    return jac
+def peer_loop(st: Setup, rows: list) -> float:
+    step = Peer(st).step
+    t0 = time.perf_counter()
+    for row in rows:
+        step(*row)
+    return time.perf_counter() - t0
 
 
-def replay(est: Any, rec: Any) -> np.ndarray:
-    est.reset()
-    rows = zip(rec.t.tolist(), rec.q, rec.dq, rec.tau, strict=True)
-    return np.array([est.update(t, q, v, tau) for t, q, v, tau in rows])
+def run_time(make: Callable[[], Any], rec: Recording, warm: bool = False) -> float:
+    """Seconds of est.run(rec) on a fresh estimator (warm: one that has run rec before)."""
+    est = make()
+    if warm:  # its lazily built parts (the point-force core) exist then
+        est.run(rec)
+    return timed(lambda: est.run(rec))
 
 
-def pinocchio_floor(robot: Any, frame: str, model_terms: bool, rows: list) -> Callable:
-    """Sample index → the dynamics-library calls of one chain update alone (no arithmetic)."""
-    m, d, fid = robot.model, robot.model.createData(), robot.frame_id(frame)
-    m0 = pin.Model(m)
-    m0.gravity = pin.Motion.Zero()
-    d0, z = m0.createData(), np.zeros(robot.nv)
-
-    def calls(k: int) -> None:
-        q, v = rows[k][1], rows[k][2]
-        pin.computeCoriolisMatrix(m, d, q, v)
-        pin.computeGeneralizedGravity(m, d, q)
-        pin.rnea(m0, d0, q, z, v)
-        pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)
-        if model_terms:  # the thresholds' model-error features
-            pin.computeJointTorqueRegressor(m, d, q, v, z)
-
-    return calls
+# ----------------------------------------------------------------------------- workloads
+def panda_setup(duration: float, seed: int) -> tuple[Setup, Recording, Recording, str]:
+    """The twin recording, thresholds calibrated on its first half; (setup, half, rest, how)."""
+    robot = load_robot("panda", load_meshes=False)
+    sensors = replace(SensorSuite.typical(robot, seed=seed), torque_offset=0.0)
+    ref = JointReference.random_smooth(robot, seed=seed)
+    rec = simulate(robot, duration=duration, sensors=sensors, seed=seed, reference=ref)
+    half, rest = rec.slice(0, len(rec) // 2), rec.slice(len(rec) // 2)
+    inputs = JointTorqueInput(robot, torque_noise=TORQUE_NOISE)
+    cal = MomentumObserver(robot, inputs, gain=GAIN).run(half)
+    th, how = calibrate_thresholds(cal, half, robot), "calibrated"
+    if not th.needs_model:  # this seed's calibration dropped them: set them by hand
+        th, how = replace(th, mass=np.full(robot.nv, 0.05), com=np.full(robot.nv, 0.005)), \
+            "calibrated, model terms set by hand"  # fmt: skip
+    return Setup(robot, th, "panda_link8"), half, rest, how
 
 
-def replay_chain(chain: PlainChain, rec: Any) -> list:
-    chain.reset()
-    rows = zip(rec.t.tolist(), rec.q, rec.dq, rec.tau, strict=True)
-    return [chain.update(t, q, v, tau) for t, q, v, tau in rows]
+def synthetic_recording(robot: RobotModel, n: int, seed: int) -> Recording:
+    """Random smooth q within the limits, exact q̇ and q̈, τ = RNEA(q, q̇, q̈) + noise."""
+    rng = np.random.default_rng(seed)
+    nv = robot.nv
+    lo, hi = robot.q_lower, robot.q_upper
+    ok = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
+    mid = np.where(ok, 0.5 * (lo + hi), 0.0)
+    amp = np.where(ok, np.minimum(0.4 * (hi - lo), 1.0), 1.0)
+    t = np.arange(n) / RATE
+    w = 2.0 * np.pi * rng.uniform(0.1, 0.5, (3, nv))
+    ph = rng.uniform(0.0, 2.0 * np.pi, (3, nv))
+    c = rng.uniform(0.2, 0.5, (3, nv)) * amp / 3.0
+    arg = t[:, None, None] * w + ph  # (n, 3, nv)
+    q = mid + np.sum(c * np.sin(arg), axis=1)
+    dq = np.sum(c * w * np.cos(arg), axis=1)
+    ddq = -np.sum(c * w * w * np.sin(arg), axis=1)
+    m, d = robot.model, robot.model.createData()
+    tau = np.array([pin.rnea(m, d, q[k], dq[k], ddq[k]) for k in range(n)])
+    tau += rng.normal(0.0, TORQUE_NOISE, tau.shape)
+    return Recording(t=t, joint_names=robot.joint_names, q=q, dq=dq, ddq=ddq, tau=tau,
+                     robot=robot.name)  # fmt: skip
+
+
+def last_link(robot: RobotModel) -> str:
+    """The end effector, else the last body frame of the last joint."""
+    m = robot.model
+    return robot.end_effector or [f.name for f in m.frames if f.type == pin.FrameType.BODY
+                                  and f.parentJoint == m.njoints - 1][-1]  # fmt: skip
+
+
+def hand_thresholds(robot: RobotModel) -> CollisionThresholds:
+    nv, s = robot.nv, np.full(robot.nv, TORQUE_NOISE)
+    return CollisionThresholds(robot.joint_names, base=np.full(nv, 3.0), velocity=0.5,
+                               acceleration=0.05, mass=0.05, com=0.005, noise=s,
+                               smooth_noise=s)  # fmt: skip
+
+
+def big_robot(nv: int) -> RobotModel:
+    return RobotModel.from_urdf(ERD / BIG[nv][1], [ERD], load_meshes=False, name=BIG[nv][0])
+
+
+# ----------------------------------------------------------------------------- tables
+def per_sample_table(st: Setup, rec: Recording, rounds: int) -> dict[str, Any]:
+    rows, samples, fl = rows_of(rec), list(samples_of(rec)), Floor(st)
+    fns: dict[str, Callable[[], float]] = {"floor": lambda: timed(lambda: fl.loop(rows))}
+    if COMPILED:
+        fns["monitor_update"] = lambda: update_loop(lambda: st.monitor("compiled"), samples)
+    fns["monitor_update_numpy"] = lambda: update_loop(lambda: st.monitor("numpy"), samples)
+    fns["observer_update"] = lambda: update_loop(st.observer, samples)
+    fns["peer"] = lambda: peer_loop(st, rows)
+    fns["residual_update"] = lambda: update_loop(
+        lambda: InverseDynamicsResidual(st.robot, st.inputs), samples)  # fmt: skip
+    med = rounds_median(fns, rounds)
+    n, f0 = len(rows), med["floor"]
+    out: dict[str, Any] = {k: {"us": med[k] / n * 1e6, "x_floor": med[k] / f0} for k in med}
+    out.setdefault("monitor_update", None)
+    return out
+
+
+def monitor_arrays(log_or_states: Any) -> dict[str, np.ndarray]:
+    if isinstance(log_or_states, list):
+        s = log_or_states
+        return {"detected": np.array([x.collision.detected for x in s]),
+                "level": np.array([x.collision.level for x in s]),
+                "wrench": np.array([x.wrench.vector for x in s]),
+                "tau": np.array([x.estimate.tau_ext for x in s])}  # fmt: skip
+    log = log_or_states
+    return {"detected": np.asarray(log.detected), "level": np.asarray(log.level),
+            "wrench": np.asarray(log.wrench), "tau": np.asarray(log.estimates.tau_ext)}  # fmt: skip
+
+
+def nan_diff(a: np.ndarray, b: np.ndarray) -> float:
+    """Max |a − b|: NaN in both counts 0, in one only ∞."""
+    d = np.where(np.isnan(a) & np.isnan(b), 0.0, np.abs(a - b))
+    return float(np.nan_to_num(d, nan=np.inf).max())
+
+
+def compare(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, Any]:
+    lev = np.abs(a["level"] - b["level"]) / np.maximum(np.abs(b["level"]), 1e-12)
+    return {"detected_identical": bool(np.array_equal(a["detected"], b["detected"])),
+            "level_rel": float(lev.max()), "wrench_N": nan_diff(a["wrench"], b["wrench"]),
+            "tau_Nm": float(np.abs(a["tau"] - b["tau"]).max()),
+            "detected_samples": int(np.sum(b["detected"]))}  # fmt: skip
+
+
+def agreement(st: Setup, rec: Recording) -> dict[str, Any]:
+    """Run vs update etc. on ``rec`` with two 150 ms torque bumps of 8 N·m (detections)."""
+    tau, n, backend = rec.tau.copy(), len(rec), "compiled" if COMPILED else "numpy"
+    for k in (n // 4, 5 * n // 8):
+        tau[k : k + 150, -3:] += 8.0
+    rec = replace(rec, tau=tau)
+    mon = st.monitor(backend)
+    upd = monitor_arrays([mon.update(s) for s in samples_of(rec)])
+    run = monitor_arrays(st.monitor(backend).run(rec))
+    run_np = monitor_arrays(st.monitor("numpy").run(rec))
+    peer = Peer(st)
+    out = [peer.step(*row) for row in rows_of(rec)]
+    r, f = np.array([o[0] for o in out]), np.array([o[1] for o in out])
+    valid = np.isfinite(upd["wrench"][:, 0])
+    return {
+        "run_vs_update": compare(run, upd),
+        "numpy_run_vs_update": compare(run_np, upd) if COMPILED else None,
+        "peer_vs_update": {"tau_Nm": float(np.abs(r - upd["tau"]).max()),
+                           "force_N": float(np.abs(f[valid] - upd["wrench"][valid, :3]).max())},
+    }  # fmt: skip
+
+
+def batch_table(st: Setup, rec: Recording, rounds: int) -> dict[str, Any]:
+    rows, fl = rows_of(rec), Floor(st)
+    fns: dict[str, Callable[[], float]] = {"floor": lambda: timed(lambda: fl.loop(rows))}
+    if COMPILED:
+        fns["monitor_run"] = lambda: run_time(lambda: st.monitor("compiled"), rec)
+        fns["monitor_run_warm"] = lambda: run_time(lambda: st.monitor("compiled"), rec, True)
+    fns["monitor_run_numpy"] = lambda: run_time(lambda: st.monitor("numpy"), rec)
+    fns["observer_run"] = lambda: run_time(st.observer, rec)
+    med = rounds_median(fns, rounds)
+    n, f0 = len(rec), med["floor"]
+    out: dict[str, Any] = {k: {"samples_per_s": n / med[k], "x_floor": med[k] / f0} for k in med}
+    for k in ("monitor_run", "monitor_run_warm"):
+        out.setdefault(k, None)
+    return out
+
+
+def length_table(st: Setup, rec: Recording, rounds: int) -> dict[str, Any]:
+    base = len(rec) // 8
+    recs = {m: rec.slice(0, m * base) for m in (1, 2, 4, 8)}
+    fns = {str(m): (lambda r=r: run_time(st.monitor, r, True)) for m, r in recs.items()}
+    med = rounds_median(fns, rounds)
+    rows = [{"samples": len(recs[m]), "us_per_sample": med[str(m)] / len(recs[m]) * 1e6}
+            for m in recs]  # fmt: skip
+    us = [r["us_per_sample"] for r in rows]
+    return {"rows": rows, "linearity": max(us) / min(us)}
+
+
+def dof_table(cases: list[tuple[Setup, Recording]], rounds: int) -> list[dict[str, Any]]:
+    out = []
+    for st, rec in cases:
+        rows, samples, fl = rows_of(rec), list(samples_of(rec)), Floor(st)
+        fns: dict[str, Callable[[], float]] = {
+            "floor": lambda fl=fl, rows=rows: timed(lambda: fl.loop(rows)),
+            "update": lambda st=st, s=samples: update_loop(st.monitor, s),
+            "run": lambda st=st, rec=rec: run_time(st.monitor, rec),
+        }
+        med = rounds_median(fns, rounds)
+        n = len(rows)
+        f0, up = med["floor"] / n * 1e6, med["update"] / n * 1e6
+        out.append({"robot": st.robot.name, "nv": st.robot.nv, "frame": st.frame,
+                    "samples": n, "floor_us": f0, "update_us": up, "ratio": up / f0,
+                    "run_samples_per_s": n / med["run"],
+                    "run_x_floor": med["run"] / med["floor"]})  # fmt: skip
+    return out
+
+
+# ----------------------------------------------------------------------------- output
+def fmt(x: float | None, spec: str) -> str:
+    return "n/a" if x is None else format(x, spec)
+
+
+def report(res: dict[str, Any]) -> None:
+    print(f"sensorless chain speed: Panda 7 DOF, {res['samples']} timed samples at 1 kHz "
+          f"(thresholds {res['thresholds_source']} on {res['calibration_samples']}, model "
+          f"terms {res['needs_model']}), K_O = {GAIN:g} /s, backend {res['backend']} "
+          f"({res['backend_reason']}), {res['rounds']} interleaved rounds, seed "
+          f"{res['seed']}")  # fmt: skip
+    labels = {
+        "floor": "(a) floor: 5 Pinocchio calls from Python",
+        "monitor_update": "(b) ContactMonitor.update, compiled",
+        "monitor_update_numpy": "(c) ContactMonitor.update, numpy",
+        "observer_update": "(d) MomentumObserver.update (alone)",
+        "peer": "(e) peer: the chain written plainly",
+        "residual_update": "(f) InverseDynamicsResidual.update",
+    }
+    print(f"\nper sample, one core{'':26}µs/sample    × floor")
+    for k, lab in labels.items():
+        row = res["per_sample"][k] or {"us": None, "x_floor": None}
+        print(f"  {lab:<44}{fmt(row['us'], '9.2f'):>9}  {fmt(row['x_floor'], '9.2f'):>9}")
+    t = res["update_target"]
+    print(f"  {'PASS' if t['pass'] else 'MISS'}: ContactMonitor.update = "
+          f"{fmt(t['ratio'], '.2f')} × its floor (target ≤ {TARGET_UPDATE_RATIO})")  # fmt: skip
+    a = res["agreement"]
+    for key, lab in (("run_vs_update", "run vs update"),
+                     ("numpy_run_vs_update", "numpy run vs update")):  # fmt: skip
+        c = a[key]
+        if c is not None:
+            print(f"\nagreement, {lab}: detected identical {c['detected_identical']} "
+                  f"({c['detected_samples']} detected), level {c['level_rel']:.1e} rel "
+                  f"(≤ 1e-9), wrench {c['wrench_N']:.1e} N (≤ 1e-9), τ {c['tau_Nm']:.1e} N·m",
+                  end="")  # fmt: skip
+    p = a["peer_vs_update"]
+    print(f"\nagreement, peer vs update: τ {p['tau_Nm']:.1e} N·m, force {p['force_N']:.1e} N")
+    blab = {
+        "floor": "floor loop (5 calls, Python, 1 core)",
+        "monitor_run": f"ContactMonitor.run, compiled ({res['threads']} cores)",
+        "monitor_run_warm": "  the same, a monitor that has run before",
+        "monitor_run_numpy": "ContactMonitor.run, numpy",
+        "observer_run": f"MomentumObserver.run ({res['threads']} cores)",
+    }
+    print(f"\nbatch{'':40}samples/s  time × floor")
+    for k, lab in blab.items():
+        row = res["batch"][k] or {"samples_per_s": None, "x_floor": None}
+        print(f"  {lab:<42}{fmt(row['samples_per_s'], '12,.0f'):>12}  "
+              f"{fmt(row['x_floor'], '10.3f'):>10}")  # fmt: skip
+    t = res["run_target"]
+    print(f"  {'PASS' if t['pass'] else 'MISS'}: ContactMonitor.run on {t['threads']} cores = "
+          f"{fmt(t['samples_per_s'], ',.0f')} samples/s (target ≥ {TARGET_RUN:,.0f})")  # fmt: skip
+    ls = res["length_scaling"]
+    print("\nrecording length, ContactMonitor.run (warm) samples  µs/sample")
+    for r in ls["rows"]:
+        print(f"  {'':38}{r['samples']:>8}  {r['us_per_sample']:10.3f}")
+    print(f"  linearity (max/min µs/sample): {ls['linearity']:.2f} (1.00 = linear)")
+    print("\ndegrees of freedom (synthetic)  nv  samples  floor µs  update µs  × floor"
+          "   run samples/s  run × floor")  # fmt: skip
+    for r in res["dof_scaling"]:
+        print(f"  {r['robot']:<28}{r['nv']:>4}{r['samples']:>9}  {r['floor_us']:8.2f}  "
+              f"{r['update_us']:9.2f}  {r['ratio']:7.2f}  {r['run_samples_per_s']:>14,.0f}"
+              f"  {r['run_x_floor']:11.3f}")  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parse_args(argv)
-    duration = args.duration if args.duration is not None else (1.0 if args.quick else 10.0)
-    robot = load_robot("panda", load_meshes=False)
-    # typical noise, friction and drives; no torque offsets, so that the accuracy figure
-    # shows the estimators (q̇ noise 0.005 rad/s dominates: std ≈ K_O·M·σ_v)
-    sensors = replace(SensorSuite.typical(robot, seed=args.seed), torque_offset=0.0)
-    rec = simulate(robot, duration=duration, sensors=sensors, seed=args.seed,
-                   reference=JointReference.random_smooth(robot, seed=args.seed))  # fmt: skip
-    n = len(rec)
-    samples = list(samples_of(rec))
-    rows = list(zip(rec.t.tolist(), rec.q, rec.dq, rec.tau, rec.current, strict=True))
-    inputs = JointTorqueInput(robot, torque_noise=0.05)
-    obs = MomentumObserver(robot, inputs, gain=GAIN)
-    cur = MomentumObserver(robot, JointTorqueInput(robot, drive=sensors.true_drive(robot),
-                           current_noise=0.01), gain=GAIN, velocity_cutoff=30.0,
-                           velocity_noise=0.005)  # fmt: skip
-    res = InverseDynamicsResidual(robot, inputs)
-    base = Straightforward(robot, GAIN)
-    peer: IDynTreePeer | None = None
-    peer_version = None
-    try:
-        import idyntree
-    except ImportError:  # an optional peer: the output says that it is not installed
-        pass
-    else:
-        peer = IDynTreePeer(robot, GAIN)
-        peer_version = getattr(idyntree, "__version__", "installed")
-
-    half = rec.slice(0, n // 2)
-    cal_est = MomentumObserver(robot, inputs, gain=GAIN).run(half)
-    thresholds = calibrate_thresholds(cal_est, half, robot)
-    flange = "panda_link8"
-    monitor = ContactMonitor(
-        MomentumObserver(robot, inputs, gain=GAIN),
-        contact=ContactWrenchEstimator(robot, flange, np.zeros(3), "force", torque_noise=0.05),
-        detector=CollisionDetector(robot, thresholds),
-    )
-    theta = np.asarray(thresholds.base) * 2.0
-    chains: dict[str, Any] = {
-        "chain_baseline": PlainChain(
-            Straightforward(robot, GAIN), pin_jacobian(robot, flange), theta
-        )
-    }
-    us: dict[str, float | None] = {}
-    rate: dict[str, float | None] = {}
-    for est in (obs, res, cur, monitor):  # warm-up: caches, branch predictors, allocator
-        est.run(rec)
-    for name, est in (("observer", obs), ("residual", res)):
-        est.reset()
-        us[name] = per_call_us(lambda k, e=est: e.update(samples[k]), n)
-        rate[name] = best_rate(lambda e=est: e.run(rec), n)
-    monitor.reset()
-    us["monitor"] = per_call_us(lambda k: monitor.update(samples[k]), n)
-    rate["monitor"] = best_rate(lambda: monitor.run(rec), n)
-    obs.reset()
-    us["observer_step"] = per_call_us(lambda k: obs.step(*rows[k][:4]), n)
-    cur.reset()
-    us["observer_currents_filtered"] = per_call_us(
-        lambda k: cur.step(rows[k][0], rows[k][1], rows[k][2], rows[k][4]), n
-    )
-    rate["observer_currents_filtered"] = best_rate(lambda: cur.run(rec), n)
-    others: dict[str, Any] = {"baseline": base, "peer_idyntree": peer}
-    agree: dict[str, float | None] = {}
-    r_ours = obs.run(rec).tau_ext
-    settle = int(5 / GAIN * rec.rate)
-    truth = rec.tau_ext if rec.tau_ext is not None else np.zeros_like(r_ours)
-
-    def rms(r: np.ndarray) -> float:
-        return float(np.sqrt(np.mean((r[settle:] - truth[settle:]) ** 2)))
-
-    err: dict[str, float | None] = {"observer": rms(r_ours)}
-    for name, impl in others.items():
-        if impl is None:
-            us[name] = rate[name] = agree[name] = err[name] = None
-            continue
-        replay(impl, rec)  # warm-up
-        impl.reset()
-        us[name] = per_call_us(lambda k, e=impl: e.update(*rows[k][:4]), n)
-        rate[name] = best_rate(lambda e=impl: replay(e, rec), n)
-        r_impl = replay(impl, rec)
-        agree[name] = float(np.abs(r_impl[settle:] - r_ours[settle:]).max())
-        err[name] = rms(r_impl)
-    if peer is not None:
-        chains["chain_peer_idyntree"] = PlainChain(peer, idyntree_jacobian(peer, flange), theta)
-    for name, chain in chains.items():
-        replay_chain(chain, rec)  # warm-up
-        chain.reset()
-        us[name] = per_call_us(lambda k, c=chain: c.update(*rows[k][:4]), n)
-        rate[name] = best_rate(lambda c=chain: replay_chain(c, rec), n)
-    if peer is None:
-        us["chain_peer_idyntree"] = rate["chain_peer_idyntree"] = None
-    us["pinocchio_floor"] = per_call_us(pinocchio_floor(robot, flange, thresholds.needs_model,
-                                                        rows), n)  # fmt: skip
-    # the speed-up: observer and baseline timed sample by sample in turn (one process, same load)
-    obs.reset()
-    base.reset()
-    pair = interleaved_us({"observer": lambda k: obs.update(samples[k]),
-                           "baseline": lambda k: base.update(*rows[k][:4])}, n)  # fmt: skip
-    out = {
-        "benchmark": "estimator_speed",
-        "quick": args.quick,
-        "seed": args.seed,
-        "robot": "panda",
-        "samples": n,
-        "gain_per_s": GAIN,
-        "update_us_median": us,
-        "replay_samples_per_s": rate,
-        "max_abs_diff_to_ours_Nm": agree,
-        "rms_error_vs_truth_Nm": err,
-        "peer": "idyntree" if peer is not None else None,
-        "peer_version": peer_version,
-        "peer_status": (f"peer: idyntree {peer_version}" if peer is not None else PEER_MISSING),
-        "target_update_us": TARGET_UPDATE_US,
-        "target_replay_samples_per_s": TARGET_REPLAY,
-        "thresholds_use_model_terms": thresholds.needs_model,
-        "speedup_vs_baseline": pair["baseline"] / pair["observer"],
-        "speedup_chain_vs_baseline": (us["chain_baseline"] or 0.0) / (us["monitor"] or 1.0),
-        "pass_update": bool((us["monitor"] or 1e9) <= TARGET_UPDATE_US),
-        "pass_replay": bool((rate["observer"] or 0.0) >= TARGET_REPLAY),
-    }
+    rounds = args.rounds or (3 if args.quick else 7)
+    st, half, rec, how = panda_setup(4.0 if args.quick else 10.0, args.seed)
+    res: dict[str, Any] = {"benchmark": "estimator_speed", "quick": args.quick,
+                           "seed": args.seed, "backend": core.BACKEND,
+                           "backend_reason": core.BACKEND_REASON,
+                           "threads": core.default_threads(), "rounds": rounds,
+                           "samples": len(rec), "calibration_samples": len(half),
+                           "needs_model": st.thresholds.needs_model,
+                           "thresholds_source": how}  # fmt: skip
+    res["agreement"] = agreement(st, rec)
+    res["per_sample"] = per_sample_table(st, rec, rounds)
+    mu = res["per_sample"]["monitor_update"]
+    ratio = None if mu is None else mu["x_floor"]
+    res["update_target"] = {"ratio": ratio, "target": TARGET_UPDATE_RATIO,
+                            "pass": ratio is not None and ratio <= TARGET_UPDATE_RATIO}  # fmt: skip
+    res["batch"] = batch_table(st, rec, rounds)
+    mr = res["batch"]["monitor_run"]
+    sps = None if mr is None else mr["samples_per_s"]
+    res["run_target"] = {"samples_per_s": sps, "target": TARGET_RUN, "threads": res["threads"],
+                         "pass": sps is not None and sps >= TARGET_RUN}  # fmt: skip
+    res["length_scaling"] = length_table(st, rec, rounds)
+    n_dof = 500 if args.quick else 2000
+    robots = [load_robot("ur5", load_meshes=False), st.robot] + [big_robot(nv) for nv in BIG]
+    cases = [(Setup(r, hand_thresholds(r), last_link(r)), synthetic_recording(r, n_dof, i))
+             for i, r in enumerate(robots, start=args.seed)]  # fmt: skip
+    res["dof_scaling"] = dof_table(cases, rounds)
     if args.json:
-        print(json.dumps(out, indent=2))
+        print(json.dumps(res))
     else:
-        _print_table(out)
-    return out
-
-
-def _print_table(out: dict[str, Any]) -> None:
-    us, rate = out["update_us_median"], out["replay_samples_per_s"]
-    print(f"Estimator speed: Panda (7 joints), {out['samples']} samples, one core")
-    print(f"  {out['peer_status']}\n")
-    print(f"  {'':<44}{'us/update':>11}{'samples/s':>12}")
-    labels = {
-        "observer": "MomentumObserver.update",
-        "observer_step": "MomentumObserver.step (no sample objects)",
-        "observer_currents_filtered": "observer, currents + drive + velocity LP",
-        "residual": "InverseDynamicsResidual.update",
-        "baseline": "baseline: straightforward (crba, C, g)",
-        "peer_idyntree": "peer: iDynTree (M, bias, g)",
-        "monitor": "whole chain: ContactMonitor.update",
-        "chain_baseline": "  baseline: plain observer + lstsq + |r|>θ",
-        "chain_peer_idyntree": "  peer: iDynTree observer + Jacobian + lstsq",
-        "pinocchio_floor": "  its Pinocchio calls alone (C, g, M·v, J, Y)",
-    }
-    for key, label in labels.items():
-        u, r = us.get(key), rate.get(key)
-        u_s = "n/a" if u is None else f"{u:.2f}"
-        r_s = "" if r is None else f"{r:,.0f}"
-        print(f"  {label:<44}{u_s:>11}{r_s:>12}")
-    print(
-        f"  (chain: observer + flange force + detection; model terms in the thresholds: "
-        f"{out['thresholds_use_model_terms']})"
-    )
-    print(f"\n  targets: whole-chain update <= {out['target_update_us']:g} us "
-          f"({'PASS' if out['pass_update'] else 'FAIL'}), replay >= "
-          f"{out['target_replay_samples_per_s']:,.0f}/s "
-          f"({'PASS' if out['pass_replay'] else 'FAIL'})")  # fmt: skip
-    for key, d in out["max_abs_diff_to_ours_Nm"].items():
-        if d is not None:
-            print(f"  max |r - ours| after settling, {key}: {d:.3g} N·m (discretization)")
-    for key, e in out["rms_error_vs_truth_Nm"].items():
-        if e is not None:
-            print(f"  RMS error vs the true tau_ext (free motion), {key}: {e:.3g} N·m")
+        report(res)
+    return res
 
 
 if __name__ == "__main__":

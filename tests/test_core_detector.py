@@ -172,7 +172,14 @@ def same_state(a, b):
 
 @pytest.mark.parametrize(
     "contact_kw",
-    [None, {}, {"weighted": True}, {"max_std": 3.0}, {"weighted": True, "max_std": 3.0}],
+    [
+        None,
+        {},
+        {"weighted": True},
+        {"max_std": 3.0},
+        {"weighted": True, "max_std": 3.0},
+        {"model": "wrench", "weighted": True},
+    ],
 )
 @pytest.mark.parametrize("with_detector", [True, False])
 def test_the_fused_monitor_step_is_the_python_chain(robot, recording, contact_kw, with_detector):
@@ -191,7 +198,11 @@ def test_the_fused_monitor_step_is_the_python_chain(robot, recording, contact_kw
             None
             if contact_kw is None
             else ContactWrenchEstimator(
-                robot, "panda_link7", (0.0, 0.0, 0.05), "force", torque_noise=0.05, **contact_kw
+                robot,
+                "panda_link7",
+                (0.0, 0.0, 0.05),
+                torque_noise=0.05,
+                **{"model": "force", **contact_kw},
             )
         )
         detector = (

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from benchutil import run_quick
+from benchutil import check_finite, run_quick
 from forcesense.errors import InputError, NonFiniteError, ShapeError
 from forcesense.recording import Recording
 from forcesense.robot import load_robot
@@ -314,29 +314,71 @@ def test_bad_settings_are_refused(robot):
         MomentumObserver(robot).predicted_std(home(robot))
 
 
+PER_SAMPLE = {"floor", "monitor_update", "monitor_update_numpy", "observer_update", "peer",
+              "residual_update"}  # fmt: skip
+BATCH = {"floor", "monitor_run", "monitor_run_warm", "monitor_run_numpy", "observer_run"}
+COMPILED_ONLY = {"monitor_update", "monitor_run", "monitor_run_warm"}
+
+
 def test_benchmark_quick():
+    """bench_estimator_speed --quick: the whole chain, its floor, a peer; figures, agreement."""
     out = run_quick("bench_estimator_speed.py")
-    assert out["benchmark"] == "estimator_speed" and out["quick"] is True
-    us, rate = out["update_us_median"], out["replay_samples_per_s"]
-    for key in ("observer", "observer_step", "residual", "baseline", "monitor", "chain_baseline"):
-        assert 0 < us[key] < 1000
-    assert rate["observer"] > 1000 and rate["baseline"] > 100
-    assert out["rms_error_vs_truth_Nm"]["observer"] < 1.0
+    check_finite(out)
     assert json.dumps(out)
-    # accuracy (seeded, 1 s of the twin): measured τ_ext RMS error 0.472 N·m (observer), 0.488
-    # (the straightforward baseline), both at the q̇-noise floor; the baseline's estimate
-    # differs from ours by 0.150 N·m at most. A frame, sign or gain bug is far off these.
-    err, agree = out["rms_error_vs_truth_Nm"], out["max_abs_diff_to_ours_Nm"]
-    assert 0.4 < err["observer"] < 0.55
-    assert err["baseline"] == pytest.approx(err["observer"], rel=0.1)
-    assert 0.05 < agree["baseline"] < 0.3
-    if out["peer"] is not None:  # iDynTree (the bench extra): measured 0.488 and 0.150 N·m
-        assert err["peer_idyntree"] == pytest.approx(err["baseline"], rel=0.05)
-        assert agree["peer_idyntree"] < 0.3
-    assert out["thresholds_use_model_terms"] is True
-    # timing, loose: measured observer 17 µs per update (target 15 µs is for the whole chain,
-    # which takes 67-69 µs here), 1.8-1.9× faster than the baseline observer in the same run;
-    # replay 70,000 samples/s (target 100,000)
-    assert us["observer"] < 150 and us["monitor"] < 600
-    assert out["speedup_vs_baseline"] > 1.0
-    assert rate["observer"] > 10_000
+    assert out["benchmark"] == "estimator_speed" and out["quick"] is True and out["seed"] == 1
+    assert out["rounds"] == 3 and out["samples"] == 2000 and out["calibration_samples"] == 2000
+    assert out["threads"] >= 1
+    assert out["needs_model"] is True  # the real configuration: the detector's model terms on
+    compiled = out["backend"] == "compiled"
+    assert out["backend"] in ("compiled", "numpy")
+
+    agree = out["agreement"]
+    for key in ("run_vs_update", "numpy_run_vs_update"):
+        a = agree[key]
+        if a is None:
+            assert not compiled and key == "numpy_run_vs_update"
+            continue
+        assert a["detected_identical"] is True
+        assert a["detected_samples"] > 0  # the torque bumps are detected
+        assert a["level_rel"] <= 1e-9 and a["wrench_N"] <= 1e-9 and a["tau_Nm"] <= 1e-9
+    assert agree["peer_vs_update"]["tau_Nm"] <= 1e-9
+    assert agree["peer_vs_update"]["force_N"] <= 1e-6
+
+    rows = out["per_sample"]
+    assert set(rows) == PER_SAMPLE
+    for name, row in rows.items():
+        if row is None:
+            assert not compiled and name in COMPILED_ONLY
+            continue
+        assert row["us"] > 0.0 and row["x_floor"] > 0.0
+    assert rows["floor"]["x_floor"] == 1.0
+    t = out["update_target"]
+    assert t["target"] == 1.5 and isinstance(t["pass"], bool)
+    assert (t["ratio"] is None) == (not compiled)
+
+    batch = out["batch"]
+    assert set(batch) == BATCH
+    for name, row in batch.items():
+        if row is None:
+            assert not compiled and name in COMPILED_ONLY
+            continue
+        assert row["samples_per_s"] > 0.0 and row["x_floor"] > 0.0
+    r = out["run_target"]
+    assert r["target"] == 300_000.0 and isinstance(r["pass"], bool) and r["threads"] >= 1
+
+    length = out["length_scaling"]
+    assert [x["samples"] for x in length["rows"]] == [250, 500, 1000, 2000]
+    assert all(x["us_per_sample"] > 0.0 for x in length["rows"])
+    assert length["linearity"] >= 1.0
+
+    dof = out["dof_scaling"]
+    assert [(x["robot"], x["nv"]) for x in dof] == [
+        ("ur5", 6),
+        ("panda", 7),
+        ("baxter", 19),
+        ("talos", 44),
+    ]
+    for x in dof:
+        assert x["samples"] == 500 and x["frame"]
+        assert x["floor_us"] > 0.0 and x["update_us"] > 0.0 and x["run_samples_per_s"] > 0.0
+        assert x["ratio"] == pytest.approx(x["update_us"] / x["floor_us"])

@@ -139,18 +139,21 @@ def detector_core(backend: str | None = None, **settings: Any) -> Any:
     )  # fmt: skip
 
 
-def point_force_core(model: pin.Model, frame_id: int, damping: float, rtol2: float) -> Any:
-    """The batch point-force solve at ``frame_id`` of ``model`` (compiled), or None in NumPy.
+def point_force_core(model: pin.Model, frame_id: int, rows: list[int], damping: float,
+                     rtol2: float) -> Any:  # fmt: skip
+    """The batch contact-wrench solve at ``frame_id`` of ``model`` (compiled), or None.
 
     Args:
         model: the model holding the contact frame.
         frame_id: the contact frame.
+        rows: the estimated components, indices into [f; m] (0, 1, 2: a point force).
         damping: λ ≥ 0 of the damped solve.
         rtol2: the squared relative singular-value threshold.
     """
     if _FAST is None:
         return None
-    return _FAST.PointForce(model.saveToString(), int(frame_id), float(damping), float(rtol2))
+    return _FAST.PointForce(model.saveToString(), int(frame_id), list(rows), float(damping),
+                            float(rtol2))  # fmt: skip
 
 
 def lowpass_series(h: FloatArray, tc: float, x: FloatArray, y0: FloatArray) -> FloatArray:

@@ -33,7 +33,7 @@ struct Monitor {
   py::object base = py::none(), last_state = py::none();
   pinocchio::Data data;
   pinocchio::Data::Matrix6x J;
-  Eigen::Matrix<double, 3, Eigen::Dynamic> L;
+  fs_wrench::RowsMat L;
   Eigen::VectorXd tw;
 
   Monitor(py::object observer, py::object detector, py::object point, py::object state,
@@ -47,7 +47,7 @@ struct Monitor {
       pf = pf_obj.cast<fs_wrench::PointForce *>();
       data = pinocchio::Data(pf->model);
       J = pinocchio::Data::Matrix6x::Zero(6, nv);
-      L.resize(3, nv);
+      L.resize(pf->k, nv);
       tw.resize(nv);
     }
   }
@@ -91,17 +91,19 @@ struct Monitor {
     const double *rp = obs->r.data();
     py::object wrench = py::none();
     if (pf != nullptr) {
-      double W[3];
+      double W[6];
+      const int kk = pf->k;
       const double *wp = weights.size() ? weights.data() : nullptr;
       if (!pf->solve_one(data, J, qp, rp, floor2, wp, L, tw, W))
         return py::make_tuple(est, py::none());
       py::array vec(py::dtype::of<double>(), std::vector<py::ssize_t>{6});
       double *v = static_cast<double *>(vec.mutable_data());
-      v[0] = W[0], v[1] = W[1], v[2] = W[2], v[3] = v[4] = v[5] = 0.0;
+      std::fill(v, v + 6, 0.0);  // 0 where the model fixes a component
+      for (int r = 0; r < kk; ++r) v[pf->rows[r]] = W[r];
       read_only(vec);
-      py::array jac(py::dtype::of<double>(), std::vector<py::ssize_t>{3, nv});
+      py::array jac(py::dtype::of<double>(), std::vector<py::ssize_t>{kk, nv});
       double *jp = static_cast<double *>(jac.mutable_data());
-      for (int r = 0; r < 3; ++r)
+      for (int r = 0; r < kk; ++r)
         for (int c = 0; c < nv; ++c) jp[r * nv + c] = L(r, c);
       read_only(jac);
       py::object tau_field = obs->last_r;

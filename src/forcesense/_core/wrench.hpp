@@ -1,16 +1,22 @@
-// The point-force fast path of ContactWrenchEstimator over many samples: J_c from Pinocchio's
-// computeFrameJacobian (LOCAL_WORLD_ALIGNED, the linear rows), then the closed-form damped 3×3
-// solve with the trace bound that proves observability (forcesense/sensorless/contact/solve.py,
-// _fast). A sample the bound does not clear is marked, and the Python path (the SVD) solves it.
+// The fast path of ContactWrenchEstimator over many samples: J_c from Pinocchio's
+// computeFrameJacobian (LOCAL_WORLD_ALIGNED, the rows of the estimated components), then the
+// damped solve (J·Jᵀ + λI)⁻¹·J·τ with the trace bounds that prove observability without an SVD
+// (forcesense/sensorless/contact/solve.py, _fast): closed form for a point force, an inverse of
+// the k×k matrix else. A sample the bounds do not clear is marked; the Python path (the SVD)
+// solves it.
 #pragma once
 
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
+#include <pybind11/stl.h>
 
 #include "common.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace fs_wrench {
 
@@ -19,35 +25,57 @@ using pinocchio::Data;
 using pinocchio::Model;
 using CArr = py::array_t<double, py::array::c_style>;
 
+using RowsMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic>;
+
 struct PointForce {
   Model model;
-  int nv;
+  int nv, k;
   pinocchio::FrameIndex fid;
+  std::vector<int> rows;  // the estimated components (rows of the 6×nv J_c)
+  bool point;             // rows 0, 1, 2: the closed-form 3×3 solve
   double lam, rtol2;
 
-  PointForce(const std::string &text, int frame, double damping, double rtol_sq)
-      : lam(damping), rtol2(rtol_sq) {
+  PointForce(const std::string &text, int frame, std::vector<int> components, double damping,
+             double rtol_sq)
+      : rows(std::move(components)), lam(damping), rtol2(rtol_sq) {
     model.loadFromString(text);
     nv = model.nv;
+    k = static_cast<int>(rows.size());
     if (frame < 0 || frame >= static_cast<int>(model.nframes))
       throw std::invalid_argument("point force: no such frame");
+    if (k < 1 || k > 6) throw std::invalid_argument("point force: 1 to 6 components");
+    for (int r : rows)
+      if (r < 0 || r > 5) throw std::invalid_argument("point force: components 0 to 5");
     fid = static_cast<pinocchio::FrameIndex>(frame);
+    point = k == 3 && rows[0] == 0 && rows[1] == 1 && rows[2] == 2;
   }
 
-  // One sample: J_c's linear rows (weighted by w when given) into L (3, nv), w∘τ into tw,
-  // the force into W (3,); false where the trace bound does not clear (the SVD path decides).
-  template <class Mat3, class VecT>
+  // One sample: J_c's selected rows (weighted by w when given) into L (k, nv), w∘τ into tw,
+  // the k components into W; false where the bounds do not clear (the SVD path decides).
   bool solve_one(Data &data, pinocchio::Data::Matrix6x &J, const double *qp, const double *tp,
-                 double floor2, const double *wp, Mat3 &L, VecT &tw, double *W) const {
+                 double floor2, const double *wp, RowsMat &L, Eigen::VectorXd &tw,
+                 double *W) const {
     Eigen::Map<const Eigen::VectorXd> q(qp, nv), t0(tp, nv);
     J.setZero();
     pinocchio::computeFrameJacobian(model, data, q, fid, pinocchio::LOCAL_WORLD_ALIGNED, J);
-    L = J.topRows<3>();
+    for (int r = 0; r < k; ++r) L.row(r) = J.row(rows[r]);
     tw = t0;
     if (wp != nullptr) {
       Eigen::Map<const Eigen::RowVectorXd> w(wp, nv);
-      for (int r = 0; r < 3; ++r) L.row(r) = L.row(r).cwiseProduct(w);
+      for (int r = 0; r < k; ++r) L.row(r) = L.row(r).cwiseProduct(w);
       tw = t0.cwiseProduct(w.transpose());
+    }
+    if (!point) {  // (J·Jᵀ + λI)⁻¹: σ_min² ≥ 1/tr(A⁻¹) − λ, σ_max² ≤ tr(J·Jᵀ)
+      RowsMat A = L * L.transpose();
+      const double tr = A.trace();
+      A.diagonal().array() += lam;
+      const RowsMat Ai = A.inverse();
+      const double tri = Ai.trace();
+      const double s2 = tri > 0 ? 1.0 / tri - lam : -1.0;
+      if (!(s2 > rtol2 * tr && s2 > floor2) || !Ai.allFinite()) return false;
+      const Eigen::VectorXd w = Ai * (L * tw);
+      std::copy(w.data(), w.data() + k, W);
+      return true;
     }
     double a00 = L.row(0).dot(L.row(0)), a01 = L.row(0).dot(L.row(1)),
            a02 = L.row(0).dot(L.row(2)), a11 = L.row(1).dot(L.row(1)),
@@ -69,7 +97,7 @@ struct PointForce {
     return true;
   }
 
-  // (W (N, 3) [N] world axes, ok (N,)): ok false where the Python path must solve. WEIGHT:
+  // (W (N, k) world axes [N, N·m], ok (N,)): ok false where the Python path must solve. WEIGHT:
   // (N, nv) per-joint weights w of the weighted solve (J·diag(w), w∘τ), or empty: none.
   py::tuple run(CArr Q, CArr TAU, CArr floor2, CArr WEIGHT, int threads) const {
     const py::ssize_t n = floor2.size();
@@ -77,7 +105,7 @@ struct PointForce {
         (WEIGHT.size() != 0 && WEIGHT.size() != n * nv))
       throw std::invalid_argument("point force run: wrong sizes");
     const double *wp = WEIGHT.size() ? WEIGHT.data() : nullptr;
-    py::array_t<double> out({n, static_cast<py::ssize_t>(3)});
+    py::array_t<double> out({n, static_cast<py::ssize_t>(k)});
     py::array_t<bool> ok(n);
     double *o = out.mutable_data();
     bool *okp = ok.mutable_data();
@@ -88,14 +116,14 @@ struct PointForce {
       {
         Data data(model);
         pinocchio::Data::Matrix6x J(6, nv);
-        Eigen::Matrix<double, 3, Eigen::Dynamic> L(3, nv);
+        RowsMat L(k, nv);
         Eigen::VectorXd tw(nv);
 #pragma omp for schedule(static)
-        for (py::ssize_t k = 0; k < n; ++k) {
-          double *w = o + 3 * k;
-          okp[k] = solve_one(data, J, qp + k * nv, tp + k * nv, fp[k],
-                             wp == nullptr ? nullptr : wp + k * nv, L, tw, w);
-          if (!okp[k]) w[0] = w[1] = w[2] = 0.0;
+        for (py::ssize_t j = 0; j < n; ++j) {
+          double *w = o + this->k * j;
+          okp[j] = solve_one(data, J, qp + j * nv, tp + j * nv, fp[j],
+                             wp == nullptr ? nullptr : wp + j * nv, L, tw, w);
+          if (!okp[j]) std::fill(w, w + this->k, 0.0);
         }
       }
     }
@@ -105,7 +133,7 @@ struct PointForce {
 
 inline void bind(py::module_ &mod) {
   py::class_<PointForce>(mod, "PointForce")
-      .def(py::init<const std::string &, int, double, double>())
+      .def(py::init<const std::string &, int, std::vector<int>, double, double>())
       .def("run", &PointForce::run);
 }
 

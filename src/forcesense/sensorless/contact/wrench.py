@@ -414,10 +414,10 @@ class ContactWrenchEstimator:
     ) -> tuple[FloatArray, BoolArray]:  # fmt: skip
         """:meth:`update` over many samples: (Ŵ (N, 6) [f; m] world axes [N, N·m], valid (N,)).
 
-        The same numbers as one :meth:`update` per sample (≤ 1e-12 relative); a point force
-        (``model="force"``, unweighted, numeric damping) is solved for all samples at once
-        with the compiled core, in parallel, and only the samples near a blind direction go
-        through the per-sample path.
+        The same numbers as one :meth:`update` per sample (≤ 1e-12 relative): with numeric
+        damping and the compiled core, all samples at once, in parallel (weighted or not, any
+        component model); only the samples near a blind direction go through the per-sample
+        path (the SVD).
 
         Args:
             q: (N, nv) configurations [rad].
@@ -440,13 +440,10 @@ class ContactWrenchEstimator:
         out, todo = np.zeros((n, 6)), np.arange(n)
         fast = self._batch_inputs(S, stated) if self._batchable() else None
         if fast is not None:
-            if self._point_core is None:
-                self._point_core = point_force_core(self._model, self._fid, self._setup["lam"],
-                                                    self._setup["rtol2"])  # fmt: skip
             nthreads = default_threads() if threads is None else max(1, int(threads))
-            W, good = self._point_core.run(np.ascontiguousarray(Q), np.ascontiguousarray(T),
-                                           *fast, nthreads)  # fmt: skip
-            out[:, :3] = W
+            W, good = self._batch_core().run(np.ascontiguousarray(Q), np.ascontiguousarray(T),
+                                             *fast, nthreads)  # fmt: skip
+            out[:, self.model_mask] = W
             todo = np.flatnonzero(~good)
         for k in todo.tolist():  # near a blind direction (or no compiled core): per sample
             noise, bk = self._noise_of(S[k] if S is not None and stated[k] else None)
@@ -456,10 +453,16 @@ class ContactWrenchEstimator:
         return out, ok
 
     def _batchable(self) -> bool:
-        """A point force at numeric damping, and the compiled core built: the batch solve."""
-        rows, setup = self._rows, self._setup
-        return (setup["point_force"] and setup["lam"] is not None and isinstance(rows, slice)
-                and rows == slice(0, 3) and BACKEND == "compiled")  # fmt: skip
+        """Numeric damping and the compiled core built: the batch solve (any component model)."""
+        return self._setup["lam"] is not None and BACKEND == "compiled"
+
+    def _batch_core(self) -> Any:
+        """The compiled solve at this point (built on first use, again after set_point)."""
+        if self._point_core is None:
+            rows = [int(i) for i in np.flatnonzero(self.model_mask)]
+            lam, rtol2 = self._setup["lam"], self._setup["rtol2"]
+            self._point_core = point_force_core(self._model, self._fid, rows, lam, rtol2)
+        return self._point_core
 
     def _batch_inputs(self, S: FloatArray | None, stated: BoolArray) -> tuple | None:
         """(floor², weights) per sample of the batch solve, as the per-sample rules set them.

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from forcesense._core import default_threads, monitor_core, point_force_core
+from forcesense._core import default_threads, monitor_core
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError
 from forcesense.recording import Recording
@@ -230,11 +230,7 @@ class ContactMonitor:
         floor2, weights, point = 0.0, np.zeros(0), None
         base: dict[str, Any] = {}
         if contact is not None:
-            if contact._point_core is None:
-                contact._point_core = point_force_core(contact._model, contact._fid,
-                                                       contact._setup["lam"],
-                                                       contact._setup["rtol2"])  # fmt: skip
-            point = contact._point_core
+            point = contact._batch_core()
             floor2, weights, base = self._point_constants(contact, est._fast_std)  # type: ignore[union-attr]
         parts = (point, None if det is None else det._core)
         if self._fused is None or any(
