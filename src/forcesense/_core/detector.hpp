@@ -219,9 +219,10 @@ struct Detector {
   }
 
   // The steady step on raw pointers; false (state unchanged) when the Python path must take
-  // the sample. Leaves level, alarm and thr for the caller.
+  // the sample. Leaves level, alarm and thr for the caller. ok: the estimate is valid (an
+  // invalid one moves only the features and the standstill clock, as in the Python step).
   bool advance(double t, const double *qp, const double *dqp, const double *ddq,
-               const double *taup, const double *pre = nullptr) {
+               const double *taup, const double *pre = nullptr, bool ok = true) {
     if (active || (!std::isnan(s.t) && !(t > s.t))) return false;
     Eigen::Map<const Vec> Q(qp, nv), DQ(dqp, nv), T(taup, nv);
     saved = s;
@@ -231,7 +232,11 @@ struct Detector {
     const Mat &phi = s.env;
     thr = (phi.row(0).cwiseProduct(c_rows.row(0))).transpose();
     for (int r = 1; r < rows; ++r) thr += (phi.row(r).cwiseProduct(c_rows.row(r))).transpose();
-    ratio = T.cwiseAbs().cwiseQuotient(thr);
+    if (ok) {
+      ratio = T.cwiseAbs().cwiseQuotient(thr);
+    } else {
+      ratio = zero;
+    }
     dev_thr = thr;
     bool have_dev = false;
     bool armed = s.still >= baseline_time;
@@ -247,7 +252,7 @@ struct Detector {
         s.still = 0.0;
       }
       armed = s.still >= baseline_time;
-      if (armed) {
+      if (armed && ok) {
         dev_thr = thr.cwiseMin(still_thr + (thr - s.thr_rest).cwiseMax(0.0));
         dev = (T - s.base).cwiseAbs().cwiseQuotient(dev_thr);
         have_dev = true;
@@ -262,6 +267,7 @@ struct Detector {
     if (level > 1.0)
       for (int j = 0; j < nv; ++j)
         if (ratio[j] > 1.0) alarm.push_back(j);
+    if (!ok) return true;  // no average, onset, count or baseline on an invalid estimate
     const double a = std::exp(-dt / 0.005);
     s.smooth = a * s.smooth + (1 - a) * T;
     if (localizer) {
@@ -289,7 +295,7 @@ struct Detector {
   }
 
   // The steady step; None (state unchanged) when the Python path must take the sample.
-  py::object step(double t, CArr q, CArr dq, py::object ddq_obj, CArr tau) {
+  py::object step(double t, CArr q, CArr dq, py::object ddq_obj, CArr tau, bool ok) {
     if (q.size() != nv || dq.size() != nv || tau.size() != nv) return py::none();
     const double *ddq = nullptr;
     CArr ddq_arr;
@@ -298,7 +304,7 @@ struct Detector {
       if (ddq_arr.size() != nv) return py::none();
       ddq = ddq_arr.data();
     }
-    if (!advance(t, q.data(), dq.data(), ddq, tau.data())) return py::none();
+    if (!advance(t, q.data(), dq.data(), ddq, tau.data(), nullptr, ok)) return py::none();
     return state(t);
   }
 
@@ -347,9 +353,7 @@ struct Detector {
     if (stop > n || start < 0) throw std::invalid_argument("detector run: bad range");
     py::ssize_t k = start;
     while (k < stop) {
-      if (!okp[k]) return k;
-      py::ssize_t k1 = k;  // a chunk of valid samples, their model rows computed ahead
-      while (k1 < stop && k1 - k < kChunk && okp[k1]) ++k1;
+      py::ssize_t k1 = std::min(stop, k + kChunk);  // their model rows computed ahead
       const bool ahead = has_model && k1 - k >= kMinAhead;
       if (ahead) {
         py::gil_scoped_release release;
@@ -358,7 +362,7 @@ struct Detector {
       for (py::ssize_t j = k; j < k1; ++j) {
         const double *a = ddq == nullptr ? nullptr : ddq + j * nv;
         const double *p = ahead ? pre.data() + (j - k) * 2 * nv : nullptr;
-        if (!advance(tp[j], qp + j * nv, vp + j * nv, a, taup + j * nv, p)) return j;
+        if (!advance(tp[j], qp + j * nv, vp + j * nv, a, taup + j * nv, p, okp[j])) return j;
         lv[j] = level;
       }
       k = k1;

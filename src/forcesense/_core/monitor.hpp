@@ -124,7 +124,8 @@ struct Monitor {
     }
     py::object coll = py::none();
     if (det != nullptr) {
-      if (!valid || !det->advance(tk, qp, vp, ddqp, rp)) return py::make_tuple(est, wrench);
+      if (!det->advance(tk, qp, vp, ddqp, rp, nullptr, valid))
+        return py::make_tuple(est, wrench);
       coll = det->state(tk);
     }
     last_state = make(state_cls, {{k.estimate, est.ptr()},

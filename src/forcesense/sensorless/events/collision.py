@@ -333,8 +333,8 @@ class CollisionDetector:
         core = self._core
         if core is None:
             return self._step_py(t, q, dq, ddq, tau, ok)
-        state = core.step(t, q, dq, ddq, tau) if ok and self._active is None else None
-        if state is not None:  # the steady case, compiled (None: declined, nothing changed)
+        state = core.step(t, q, dq, ddq, tau, ok) if self._active is None else None
+        if state is not None:  # no collision active: compiled (None: declined, nothing changed)
             return state  # type: ignore[no-any-return]
         self._pull(core)
         try:

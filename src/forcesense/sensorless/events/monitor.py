@@ -470,8 +470,8 @@ class ContactMonitor:
         events: list[CollisionEvent] = []
         t, Q, DQ = rec.t, np.ascontiguousarray(rec.q), np.ascontiguousarray(rec.dq)
         DDQ = None if rec.ddq is None else np.ascontiguousarray(rec.ddq)
-        every = max(n // 100, 1)
-        for c0 in range(0, n, every):  # the wrench and the detector in 1 % chunks
+        every = max(n // 100, min(4096, n // 4), 1)  # (progress, and chunks worth a team)
+        for c0 in range(0, n, every):  # the wrench and the detector in chunks
             c1 = min(n, c0 + every)
             if self.contact is not None and wrench is not None and w_ok is not None:
                 part = None if std is None else std[c0:c1]
