@@ -79,6 +79,7 @@ _core = Extension(
         "-fvisibility=hidden",
         "-g0",
         "-Wno-deprecated-declarations",
+        "-Wno-maybe-uninitialized",  # (Eigen's fixed-capacity matrices: a known false alarm)
     ],
     extra_link_args=["-fopenmp"],
     libraries=["pinocchio_default", "boost_serialization"],

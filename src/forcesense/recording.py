@@ -184,6 +184,8 @@ class Recording:
 
     def reordered(self, joint_names: Sequence[str]) -> Recording:
         """Return the recording with joint columns in the order ``joint_names``."""
+        if tuple(joint_names) == self.joint_names:  # (frozen: no copy needed)
+            return self
         missing = [j for j in joint_names if j not in self.joint_names]
         if missing:
             raise RecordingError(

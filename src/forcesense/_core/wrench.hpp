@@ -25,7 +25,7 @@ using pinocchio::Data;
 using pinocchio::Model;
 using CArr = py::array_t<double, py::array::c_style>;
 
-using RowsMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic>;
+using RowsMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, Eigen::Dynamic>;
 
 struct PointForce {
   Model model;
@@ -66,14 +66,17 @@ struct PointForce {
       tw = t0.cwiseProduct(w.transpose());
     }
     if (!point) {  // (J·Jᵀ + λI)⁻¹: σ_min² ≥ 1/tr(A⁻¹) − λ, σ_max² ≤ tr(J·Jᵀ)
-      RowsMat A = L * L.transpose();
+      using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 6>;
+      using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 6, 1>;  // (no heap)
+      Small A = L * L.transpose();
       const double tr = A.trace();
       A.diagonal().array() += lam;
-      const RowsMat Ai = A.inverse();
+      const Small Ai = A.inverse();
       const double tri = Ai.trace();
       const double s2 = tri > 0 ? 1.0 / tri - lam : -1.0;
       if (!(s2 > rtol2 * tr && s2 > floor2) || !Ai.allFinite()) return false;
-      const Eigen::VectorXd w = Ai * (L * tw);
+      const SmallVec b = L * tw;
+      const SmallVec w = Ai * b;
       std::copy(w.data(), w.data() + k, W);
       return true;
     }
