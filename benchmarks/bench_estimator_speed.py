@@ -51,11 +51,9 @@ import argparse
 import json
 import math
 import os
-import statistics
 import time
 from collections.abc import Callable
 from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core per process unless asked
@@ -75,18 +73,14 @@ from forcesense.sensorless.events import CollisionDetector, calibrate_thresholds
 from forcesense.sensorless.events.monitor import ContactMonitor
 from forcesense.sensorless.events.thresholds import CollisionThresholds
 from forcesense.sim import JointReference, SensorSuite, simulate
+from speedkit import BIG, big_robot, fmt, rounds_median, smooth_motion, timed
 
 GAIN = 50.0
+
 TORQUE_NOISE = 0.05
 LAM = 1e-6
 TARGET_UPDATE_RATIO = 1.5
 TARGET_RUN = 300_000.0
-RATE = 1000.0
-ERD = Path(pin.__file__).resolve().parents[4] / "share" / "example-robot-data" / "robots"
-BIG = {  # nv → (name, URDF under example-robot-data)
-    19: ("baxter", "baxter_description/urdf/baxter.urdf"),
-    44: ("talos", "talos_data/robots/talos_full_v2.urdf"),
-}
 COMPILED = core.BACKEND == "compiled"
 LWA = pin.LOCAL_WORLD_ALIGNED
 
@@ -101,28 +95,6 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 # ----------------------------------------------------------------------------- timing
-def rounds_median(fns: dict[str, Callable[[], float]], rounds: int) -> dict[str, float]:
-    """Median over ``rounds`` of the seconds each fn() reports; order rotated each round.
-
-    Each fn does its own untimed setup and returns the seconds of its timed part.
-    """
-    names = list(fns)
-    times: dict[str, list[float]] = {k: [] for k in names}
-    for k in names:  # warm-up (caches, lazy imports), not counted
-        fns[k]()
-    for r in range(rounds):
-        s = r % len(names)
-        for k in names[s:] + names[:s]:
-            times[k].append(fns[k]())
-    return {k: statistics.median(v) for k, v in times.items()}
-
-
-def timed(fn: Callable[[], Any]) -> float:
-    t0 = time.perf_counter()
-    fn()
-    return time.perf_counter() - t0
-
-
 # ----------------------------------------------------------------------------- the chain
 class Setup:
     """One robot's chain: its inputs, thresholds, contact frame; builds fresh monitors."""
@@ -265,20 +237,7 @@ def panda_setup(duration: float, seed: int) -> tuple[Setup, Recording, Recording
 
 def synthetic_recording(robot: RobotModel, n: int, seed: int) -> Recording:
     """Random smooth q within the limits, exact q̇ and q̈, τ = RNEA(q, q̇, q̈) + noise."""
-    rng = np.random.default_rng(seed)
-    nv = robot.nv
-    lo, hi = robot.q_lower, robot.q_upper
-    ok = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
-    mid = np.where(ok, 0.5 * (lo + hi), 0.0)
-    amp = np.where(ok, np.minimum(0.4 * (hi - lo), 1.0), 1.0)
-    t = np.arange(n) / RATE
-    w = 2.0 * np.pi * rng.uniform(0.1, 0.5, (3, nv))
-    ph = rng.uniform(0.0, 2.0 * np.pi, (3, nv))
-    c = rng.uniform(0.2, 0.5, (3, nv)) * amp / 3.0
-    arg = t[:, None, None] * w + ph  # (n, 3, nv)
-    q = mid + np.sum(c * np.sin(arg), axis=1)
-    dq = np.sum(c * w * np.cos(arg), axis=1)
-    ddq = -np.sum(c * w * w * np.sin(arg), axis=1)
+    t, q, dq, ddq, _, rng = smooth_motion(robot, n, seed)
     m, d = robot.model, robot.model.createData()
     tau = np.array([pin.rnea(m, d, q[k], dq[k], ddq[k]) for k in range(n)])
     tau += rng.normal(0.0, TORQUE_NOISE, tau.shape)
@@ -298,10 +257,6 @@ def hand_thresholds(robot: RobotModel) -> CollisionThresholds:
     return CollisionThresholds(robot.joint_names, base=np.full(nv, 3.0), velocity=0.5,
                                acceleration=0.05, mass=0.05, com=0.005, noise=s,
                                smooth_noise=s)  # fmt: skip
-
-
-def big_robot(nv: int) -> RobotModel:
-    return RobotModel.from_urdf(ERD / BIG[nv][1], [ERD], load_meshes=False, name=BIG[nv][0])
 
 
 # ----------------------------------------------------------------------------- tables
@@ -417,10 +372,6 @@ def dof_table(cases: list[tuple[Setup, Recording]], rounds: int) -> list[dict[st
 
 
 # ----------------------------------------------------------------------------- output
-def fmt(x: float | None, spec: str) -> str:
-    return "n/a" if x is None else format(x, spec)
-
-
 def report(res: dict[str, Any]) -> None:
     print(f"sensorless chain speed: Panda 7 DOF, {res['samples']} timed samples at 1 kHz "
           f"(thresholds {res['thresholds_source']} on {res['calibration_samples']}, model "

@@ -43,11 +43,9 @@ import argparse
 import json
 import math
 import os
-import statistics
 import time
 from collections.abc import Callable
 from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core per process unless asked
@@ -62,17 +60,13 @@ from forcesense.sensorless.estimation.inputs import JointTorqueInput
 from forcesense.sensorless.estimation.observer import MomentumObserver
 from forcesense.sensorless.estimation.samples import JointSample, samples_of
 from forcesense.sim import JointReference, SensorSuite, simulate
+from speedkit import BIG, RATE, big_robot, fmt, rounds_median, smooth_motion, timed
 
 GAIN = 50.0
+
 TORQUE_NOISE = 0.05
 TARGET_UPDATE_RATIO = 1.2
 TARGET_RUN = 1_000_000.0
-RATE = 1000.0
-ERD = Path(pin.__file__).resolve().parents[4] / "share" / "example-robot-data" / "robots"
-BIG = {  # nv → (name, URDF under example-robot-data)
-    19: ("baxter", "baxter_description/urdf/baxter.urdf"),
-    44: ("talos", "talos_data/robots/talos_full_v2.urdf"),
-}
 COMPILED = core.BACKEND == "compiled"
 
 
@@ -86,28 +80,6 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 # ----------------------------------------------------------------------------- timing
-def rounds_median(fns: dict[str, Callable[[], float]], rounds: int) -> dict[str, float]:
-    """Median over ``rounds`` of the seconds each fn() reports; order rotated each round.
-
-    Each fn does its own untimed setup and returns the seconds of its timed part.
-    """
-    names = list(fns)
-    times: dict[str, list[float]] = {k: [] for k in names}
-    for k in names:  # warm-up (caches, lazy imports), not counted
-        fns[k]()
-    for r in range(rounds):
-        s = r % len(names)
-        for k in names[s:] + names[:s]:
-            times[k].append(fns[k]())
-    return {k: statistics.median(v) for k, v in times.items()}
-
-
-def timed(fn: Callable[[], Any]) -> float:
-    t0 = time.perf_counter()
-    fn()
-    return time.perf_counter() - t0
-
-
 # ----------------------------------------------------------------------------- contenders
 class Dyn:
     """The observer's three Pinocchio calls on one model (the floor)."""
@@ -214,29 +186,13 @@ def panda_recording(robot: RobotModel, duration: float, seed: int) -> Recording:
 
 def synthetic_recording(robot: RobotModel, n: int, seed: int) -> Recording:
     """Random smooth q (within the limits), its exact dq, and torques well inside the limits."""
-    rng = np.random.default_rng(seed)
+    t, q, dq, _, ph, rng = smooth_motion(robot, n, seed)
     nv = robot.nv
-    lo, hi = robot.q_lower, robot.q_upper
-    ok = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
-    mid = np.where(ok, 0.5 * (lo + hi), 0.0)
-    amp = np.where(ok, np.minimum(0.4 * (hi - lo), 1.0), 1.0)
-    t = np.arange(n) / RATE
-    w = 2.0 * np.pi * rng.uniform(0.1, 0.5, (3, nv))
-    ph = rng.uniform(0.0, 2.0 * np.pi, (3, nv))
-    c = rng.uniform(0.2, 0.5, (3, nv)) * amp / 3.0
-    arg = t[:, None, None] * w + ph  # (n, 3, nv)
-    q = mid + np.sum(c * np.sin(arg), axis=1)
-    dq = np.sum(c * w * np.cos(arg), axis=1)
     lim = robot.torque_limit
     scale = np.where(np.isfinite(lim) & (lim > 0), np.minimum(0.1 * lim, 20.0), 1.0)
     tau = scale / math.sqrt(nv) * np.sin(t[:, None] * 2.0 * np.pi * 0.3 + ph[0])
     tau = tau + rng.normal(0.0, TORQUE_NOISE, tau.shape)
     return Recording(t=t, joint_names=robot.joint_names, q=q, dq=dq, tau=tau, robot=robot.name)
-
-
-def big_robot(nv_wanted: int) -> RobotModel:
-    name, rel = BIG[nv_wanted]
-    return RobotModel.from_urdf(ERD / rel, [ERD], load_meshes=False, name=name)
 
 
 # ----------------------------------------------------------------------------- tables
@@ -337,10 +293,6 @@ def dof_table(
 
 
 # ----------------------------------------------------------------------------- output
-def fmt(x: float | None, spec: str) -> str:
-    return "n/a" if x is None else format(x, spec)
-
-
 def report(res: dict[str, Any]) -> None:
     print(f"momentum observer speed: Panda 7 DOF, {res['samples']} samples at 1 kHz, "
           f"K_O = {GAIN:g} /s, backend {res['backend']} ({core.BACKEND_REASON}), "

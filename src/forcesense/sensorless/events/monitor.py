@@ -264,17 +264,9 @@ class ContactMonitor:
     def _finish(self, sample: JointSample, e: ExternalTorqueEstimate,
                 wrench: ContactWrenchEstimate | None) -> MonitorState:  # fmt: skip
         """A sample the fused step estimated but could not finish: the rest in Python."""
-        self._unfuse()
-        t, q, dq, ddq = e.t, sample.q, sample.dq, sample.ddq  # checked by the fused step
-        tau, std, valid = e.tau_ext, e.std, e.valid
-        if wrench is None and self.contact is not None:
-            noise, big = self.contact._noise_of(std)
-            wrench = self.contact._solve_checked(q, tau, noise, big, t, valid)
-        collision = None
-        if self.detector is not None:
-            collision = self.detector._step(t, q, dq, ddq, tau, valid)
-        self._state = MonitorState(e, wrench, collision)
-        return self._state
+        self._unfuse()  # (q, q̇, q̈ were checked by the fused step)
+        return self._downstream(e, e.t, sample.q, sample.dq, sample.ddq, e.tau_ext, e.std,
+                                e.valid, wrench)  # fmt: skip
 
     def _generic(self, sample: JointSample) -> MonitorState:
         """:meth:`update` for an estimator other than a model-based one."""
@@ -342,10 +334,10 @@ class ContactMonitor:
 
     def _downstream(self, estimate: ExternalTorqueEstimate, t: float, q: FloatArray,
                     dq: FloatArray, ddq: FloatArray | None, tau: FloatArray,
-                    std: FloatArray | None, valid: bool) -> MonitorState:  # fmt: skip
-        """The wrench, then the detector, on checked arrays (float64 (nv,), finite τ)."""
-        wrench = None
-        if self.contact is not None:
+                    std: FloatArray | None, valid: bool,
+                    wrench: ContactWrenchEstimate | None = None) -> MonitorState:  # fmt: skip
+        """The wrench (unless given), then the detector, on checked arrays (float64, finite τ)."""
+        if wrench is None and self.contact is not None:
             noise, big = self.contact._noise_of(std)
             wrench = self.contact._solve_checked(q, tau, noise, big, t, valid)
         collision = None
