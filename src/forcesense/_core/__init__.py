@@ -38,7 +38,7 @@ __all__ = [
     "observer_core",
 ]
 
-INTERFACE = 4  # the compiled module's interface this Python code expects (fast.cpp says its own)
+INTERFACE = 5  # the compiled module's interface this Python code expects (fast.cpp says its own)
 
 
 def _load() -> tuple[Any, str]:
@@ -139,21 +139,30 @@ def detector_core(backend: str | None = None, **settings: Any) -> Any:
     )  # fmt: skip
 
 
-def point_force_core(model: pin.Model, frame_id: int, rows: list[int], damping: float,
-                     rtol2: float) -> Any:  # fmt: skip
+def point_force_core(
+    model: pin.Model, frame_id: int, rows: list[int], damping: float | None, rtol: float,
+    max_std: float | None, cov: FloatArray | None,
+) -> Any:  # fmt: skip
     """The batch contact-wrench solve at ``frame_id`` of ``model`` (compiled), or None.
 
     Args:
         model: the model holding the contact frame.
         frame_id: the contact frame.
         rows: the estimated components, indices into [f; m] (0, 1, 2: a point force).
-        damping: λ ≥ 0 of the damped solve.
-        rtol2: the squared relative singular-value threshold.
+        damping: λ ≥ 0 of the damped solve, or None: adaptive (always the SVD).
+        rtol: the relative singular-value threshold.
+        max_std: the noise threshold [N, N·m], or None.
+        cov: (nv, nv) the configured torque covariance [N²·m²] the SVD judges unstated samples
+            by, or None.
     """
     if _FAST is None:
         return None
-    return _FAST.PointForce(model.saveToString(), int(frame_id), list(rows), float(damping),
-                            float(rtol2))  # fmt: skip
+    C = np.zeros(0) if cov is None else np.ascontiguousarray(cov, dtype=float)
+    return _FAST.PointForce(
+        model.saveToString(), int(frame_id), list(rows),
+        0.0 if damping is None else float(damping), float(rtol) ** 2, float(rtol),
+        math.nan if max_std is None else float(max_std), damping is None, C,
+    )  # fmt: skip
 
 
 def lowpass_series(h: FloatArray, tc: float, x: FloatArray, y0: FloatArray) -> FloatArray:

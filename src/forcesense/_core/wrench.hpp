@@ -2,17 +2,22 @@
 // computeFrameJacobian (LOCAL_WORLD_ALIGNED, the rows of the estimated components), then the
 // damped solve (J·Jᵀ + λI)⁻¹·J·τ with the trace bounds that prove observability without an SVD
 // (forcesense/sensorless/contact/solve.py, _fast): closed form for a point force, an inverse of
-// the k×k matrix else. A sample the bounds do not clear is marked; the Python path (the SVD)
-// solves it.
+// the k×k matrix else. A sample the bounds do not clear goes to the SVD (solve.py's slow path
+// and observability.py's criteria, svd_one) in run(); a sample it cannot judge (a noise form
+// it is not given) is marked, and the Python path solves it.
 #pragma once
 
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
+#include <Eigen/SVD>
 #include <pybind11/stl.h>
 
 #include "common.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -34,10 +39,14 @@ struct PointForce {
   std::vector<int> rows;  // the estimated components (rows of the 6×nv J_c)
   bool point;             // rows 0, 1, 2: the closed-form 3×3 solve
   double lam, rtol2;
+  double rtol, max_std;   // observability's thresholds (max_std NaN: none)
+  bool adaptive;          // λ from the singular values (damping_value), so always the SVD
+  Eigen::MatrixXd cov;    // the configured torque covariance Σ_τ (nv×nv), or empty
 
   PointForce(const std::string &text, int frame, std::vector<int> components, double damping,
-             double rtol_sq)
-      : rows(std::move(components)), lam(damping), rtol2(rtol_sq) {
+             double rtol_sq, double rtol_, double max_std_, bool adaptive_, CArr COV)
+      : rows(std::move(components)), lam(damping), rtol2(rtol_sq), rtol(rtol_),
+        max_std(max_std_), adaptive(adaptive_) {
     model.loadFromString(text);
     nv = model.nv;
     k = static_cast<int>(rows.size());
@@ -46,6 +55,11 @@ struct PointForce {
     if (k < 1 || k > 6) throw std::invalid_argument("point force: 1 to 6 components");
     for (int r : rows)
       if (r < 0 || r > 5) throw std::invalid_argument("point force: components 0 to 5");
+    if (COV.size() != 0 && COV.size() != static_cast<py::ssize_t>(nv) * nv)
+      throw std::invalid_argument("point force: the covariance is nv×nv");
+    if (COV.size() != 0)
+      cov = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic,
+                                          Eigen::RowMajor>>(COV.data(), nv, nv);
     fid = static_cast<pinocchio::FrameIndex>(frame);
     point = k == 3 && rows[0] == 0 && rows[1] == 1 && rows[2] == 2;
   }
@@ -55,6 +69,13 @@ struct PointForce {
   bool solve_one(Data &data, pinocchio::Data::Matrix6x &J, const double *qp, const double *tp,
                  double floor2, const double *wp, RowsMat &L, Eigen::VectorXd &tw,
                  double *W) const {
+    problem(data, J, qp, tp, wp, L, tw);
+    return !adaptive && bounded(L, tw, floor2, W);
+  }
+
+  // The solved problem: J_c's selected rows (weighted by w when given) into L, w∘τ into tw.
+  void problem(Data &data, pinocchio::Data::Matrix6x &J, const double *qp, const double *tp,
+               const double *wp, RowsMat &L, Eigen::VectorXd &tw) const {
     Eigen::Map<const Eigen::VectorXd> q(qp, nv), t0(tp, nv);
     J.setZero();
     pinocchio::computeFrameJacobian(model, data, q, fid, pinocchio::LOCAL_WORLD_ALIGNED, J);
@@ -65,6 +86,10 @@ struct PointForce {
       for (int r = 0; r < k; ++r) L.row(r) = L.row(r).cwiseProduct(w);
       tw = t0.cwiseProduct(w.transpose());
     }
+  }
+
+  // The trace bounds' solve (solve.py, _fast): false where they do not prove observability.
+  bool bounded(const RowsMat &L, const Eigen::VectorXd &tw, double floor2, double *W) const {
     if (!point) {  // (J·Jᵀ + λI)⁻¹: σ_min² ≥ 1/tr(A⁻¹) − λ, σ_max² ≤ tr(J·Jᵀ)
       using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 6>;
       using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 6, 1>;  // (no heap)
@@ -100,14 +125,71 @@ struct PointForce {
     return true;
   }
 
-  // (W (N, k) world axes [N, N·m], ok (N,)): ok false where the Python path must solve. WEIGHT:
-  // (N, nv) per-joint weights w of the weighted solve (J·diag(w), w∘τ), or empty: none.
-  py::tuple run(CArr Q, CArr TAU, CArr floor2, CArr WEIGHT, int threads) const {
+  // The SVD's solve (solve.py's slow path, analyze_observability's criteria) of the problem in
+  // L, tw: W the components, NaN where unobservable. NOISE: the problem's torque std (nv) for
+  // the noise criterion (mode 1), the configured covariance (mode 2) or none (mode 0).
+  void svd_one(const RowsMat &L, const Eigen::VectorXd &tw, int mode, const double *noise,
+               double *W) const {
+    using Eigen::MatrixXd;
+    using Eigen::VectorXd;
+    const int m = std::min(k, nv);
+    Eigen::JacobiSVD<MatrixXd> svd(MatrixXd(L), Eigen::ComputeFullU | Eigen::ComputeThinV);
+    const MatrixXd &U = svd.matrixU();  // k×k; the columns past nv span what σ = 0 pads
+    const MatrixXd &V = svd.matrixV();  // nv×m
+    VectorXd s = VectorXd::Zero(k);
+    s.head(m) = svd.singularValues();
+    const double smax = k ? s(0) : 0.0;
+    const bool by_noise = mode != 0 && std::isfinite(max_std);
+    bool bad[6];
+    for (int i = 0; i < k; ++i) {
+      bad[i] = smax > 0 ? s(i) <= rtol * smax : true;
+      if (by_noise && !bad[i]) {
+        double var = 0.0;
+        if (i < m) {
+          if (mode == 1)
+            for (int j = 0; j < nv; ++j) var += V(j, i) * V(j, i) * noise[j] * noise[j];
+          else
+            var = V.col(i).dot(cov * V.col(i));
+        }
+        const double sd = s(i) > 0 ? std::sqrt(std::max(var, 0.0)) / s(i)
+                                   : std::numeric_limits<double>::infinity();
+        bad[i] = sd > max_std;
+      }
+    }
+    double l = lam;
+    if (adaptive) {  // damping_value("adaptive", s)
+      const double eps = 0.1 * smax, smin = k ? s(k - 1) : 0.0;
+      l = 1e-6 + std::max(eps * eps - smin * smin, 0.0);
+    }
+    VectorXd proj = VectorXd::Zero(k);  // c ∘ (Vᵀ·τ)
+    for (int i = 0; i < m; ++i) {
+      const double den = s(i) * s(i) + l;
+      if (!bad[i] && den > 0) proj(i) = s(i) / den * V.col(i).dot(tw);
+    }
+    const VectorXd mn = U * proj;
+    for (int r = 0; r < k; ++r) {  // blind where the blind subspace weighs > NULL_TOL on r
+      double w2 = 0.0;
+      for (int i = 0; i < k; ++i)
+        if (bad[i]) w2 += U(r, i) * U(r, i);
+      W[r] = std::sqrt(w2) <= 1e-6 ? mn(r) : std::numeric_limits<double>::quiet_NaN();
+    }
+  }
+
+  // (W (N, k) world axes [N, N·m], NaN where unobservable; ok (N,)): ok false where the Python
+  // path must solve. WEIGHT: (N, nv) per-joint weights w of the weighted solve (J·diag(w),
+  // w∘τ), or empty: none. MODE (N,) uint8, the noise the SVD judges by: 0 none, 1 the row of
+  // NOISE (N, nv) [N·m], 2 the configured covariance, other: the Python path; empty: no SVD
+  // here (every sample the bounds do not clear goes to Python).
+  py::tuple run(CArr Q, CArr TAU, CArr floor2, CArr WEIGHT, CArr NOISE,
+                py::array_t<std::uint8_t, py::array::c_style> MODE, int threads) const {
     const py::ssize_t n = floor2.size();
     if (Q.size() != n * nv || TAU.size() != n * nv ||
-        (WEIGHT.size() != 0 && WEIGHT.size() != n * nv))
+        (WEIGHT.size() != 0 && WEIGHT.size() != n * nv) ||
+        (MODE.size() != 0 && MODE.size() != n) || (NOISE.size() != 0 && NOISE.size() != n * nv))
       throw std::invalid_argument("point force run: wrong sizes");
     const double *wp = WEIGHT.size() ? WEIGHT.data() : nullptr;
+    const double *np_ = NOISE.size() ? NOISE.data() : nullptr;
+    const std::uint8_t *mp = MODE.size() ? MODE.data() : nullptr;
     py::array_t<double> out({n, static_cast<py::ssize_t>(k)});
     py::array_t<bool> ok(n);
     double *o = out.mutable_data();
@@ -124,8 +206,15 @@ struct PointForce {
 #pragma omp for schedule(static)
         for (py::ssize_t j = 0; j < n; ++j) {
           double *w = o + this->k * j;
-          okp[j] = solve_one(data, J, qp + j * nv, tp + j * nv, fp[j],
-                             wp == nullptr ? nullptr : wp + j * nv, L, tw, w);
+          problem(data, J, qp + j * nv, tp + j * nv, wp == nullptr ? nullptr : wp + j * nv, L,
+                  tw);
+          okp[j] = !adaptive && bounded(L, tw, fp[j], w);
+          const int mode = mp == nullptr ? 255 : mp[j];
+          if (!okp[j] && (mode == 0 || (mode == 1 && np_ != nullptr) ||
+                          (mode == 2 && cov.size() != 0))) {
+            svd_one(L, tw, mode, np_ == nullptr ? nullptr : np_ + j * nv, w);
+            okp[j] = true;
+          }
           if (!okp[j]) std::fill(w, w + this->k, 0.0);
         }
       }
@@ -136,7 +225,8 @@ struct PointForce {
 
 inline void bind(py::module_ &mod) {
   py::class_<PointForce>(mod, "PointForce")
-      .def(py::init<const std::string &, int, std::vector<int>, double, double>())
+      .def(py::init<const std::string &, int, std::vector<int>, double, double, double, double,
+                    bool, CArr>())
       .def("run", &PointForce::run);
 }
 

@@ -414,10 +414,11 @@ class ContactWrenchEstimator:
     ) -> tuple[FloatArray, BoolArray]:  # fmt: skip
         """:meth:`update` over many samples: (Ŵ (N, 6) [f; m] world axes [N, N·m], valid (N,)).
 
-        The same numbers as one :meth:`update` per sample (≤ 1e-12 relative): with numeric
-        damping and the compiled core, all samples at once, in parallel (weighted or not, any
-        component model); only the samples near a blind direction go through the per-sample
-        path (the SVD).
+        The same numbers as one :meth:`update` per sample (≤ 1e-12 relative): with the
+        compiled core, all samples at once, in parallel (weighted or not, any component model,
+        fixed or adaptive damping), the samples near a blind direction through a compiled SVD
+        with the same criteria; only a sample whose stated std holds NaN goes through the
+        per-sample path.
 
         Args:
             q: (N, nv) configurations [rad].
@@ -438,7 +439,7 @@ class ContactWrenchEstimator:
         ok = np.ones(n, bool) if valid is None else np.asarray(valid, bool).reshape(n)
         stated = np.zeros(n, bool) if S is None else np.asarray(~np.isnan(S).all(axis=1))
         out, todo = np.zeros((n, 6)), np.arange(n)
-        fast = self._batch_inputs(S, stated) if self._batchable() else None
+        fast = self._batch_inputs(S, stated) if BACKEND == "compiled" else None
         if fast is not None:
             nthreads = default_threads() if threads is None else max(1, int(threads))
             W, good = self._batch_core().run(np.ascontiguousarray(Q), np.ascontiguousarray(T),
@@ -453,22 +454,27 @@ class ContactWrenchEstimator:
         return out, ok
 
     def _batchable(self) -> bool:
-        """Numeric damping and the compiled core built: the batch solve (any component model)."""
+        """Numeric damping and the compiled core built: the fused monitor's solve applies."""
         return self._setup["lam"] is not None and BACKEND == "compiled"
 
     def _batch_core(self) -> Any:
         """The compiled solve at this point (built on first use, again after set_point)."""
         if self._point_core is None:
             rows = [int(i) for i in np.flatnonzero(self.model_mask)]
-            lam, rtol2 = self._setup["lam"], self._setup["rtol2"]
-            self._point_core = point_force_core(self._model, self._fid, rows, lam, rtol2)
+            conf = self._noise
+            cov = conf if conf is not None and conf.ndim == 2 else None
+            self._point_core = point_force_core(
+                self._model, self._fid, rows, self._setup["lam"], self._rtol, self._max_std, cov
+            )
         return self._point_core
 
-    def _batch_inputs(self, S: FloatArray | None, stated: BoolArray) -> tuple | None:
-        """(floor², weights) per sample of the batch solve, as the per-sample rules set them.
+    def _batch_inputs(self, S: FloatArray | None, stated: BoolArray) -> tuple:
+        """(floor², weights, noise, mode) per sample of the batch solve, as update sets them.
 
         floor² = (largest σ / max_std)² (0 without max_std or noise; ∞ for a NaN σ); with
         ``weighted``, w = 1/(c·σ) (c = min 1/σ) and the whitened noise 1/c (solve_weights).
+        For the SVD's noise criterion (only with max_std): mode 1, the solved problem's std in
+        ``noise``; 2, the configured covariance; 0, none; 255, the per-sample path (a NaN σ).
         """
         n, nv = len(stated), self.robot.nv
         conf = self._noise
@@ -478,6 +484,7 @@ class ContactWrenchEstimator:
         if S is not None:
             sig[stated] = S[stated]
         has = stated | (conf is not None)
+        usable = np.zeros(n, bool)
         with np.errstate(invalid="ignore", divide="ignore"):
             top = np.max(sig, axis=1)
             big = np.where(stated, top, self._big)  # (a covariance's: its top eigenvalue)
@@ -493,7 +500,15 @@ class ContactWrenchEstimator:
             else:
                 floor2 = np.where(has, (big / self._max_std) ** 2, 0.0)
                 floor2[np.isnan(floor2)] = math.inf
-        return np.ascontiguousarray(floor2), np.ascontiguousarray(weights)
+        noise, mode = np.zeros((0, nv)), np.zeros(n, np.uint8)
+        if self._max_std is not None:
+            full = self._noise is not None and self._noise.ndim == 2
+            noise = np.where(usable[:, None], big[:, None], sig)
+            mode = np.where(has, 1, 0).astype(np.uint8)
+            mode[~stated & ~usable & has & full] = 2
+            mode[(mode == 1) & ~np.isfinite(noise).all(axis=1)] = 255
+        return (np.ascontiguousarray(floor2), np.ascontiguousarray(weights),
+                np.ascontiguousarray(noise), mode)  # fmt: skip
 
     def _noise_of(self, std: FloatArray | None) -> tuple[FloatArray | None, float]:
         """(noise, its max) for an estimate's ``std`` (None: the configured noise)."""
