@@ -18,6 +18,7 @@ import tomllib
 import zipfile
 import zlib
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -182,6 +183,15 @@ def parse_toml(text: str, error: ErrorFactory, *, max_depth: int = MAX_DEPTH) ->
         raise error(f"not valid TOML: {exc}") from None
 
 
+_PARALLEL_BYTES = 64 * 2**20  # archives decompressing to more are read with a thread per member
+
+
+def _members(data: bytes, names: list[str]) -> list[tuple[str, np.ndarray]]:
+    """The arrays ``names`` of the .npz in ``data`` (its own reader: threads may share data)."""
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        return [(k, np.asarray(z[k])) for k in names]
+
+
 def read_npz(
     path: str | os.PathLike[str], error: ErrorFactory, *, max_bytes: int = MAX_NPZ_BYTES
 ) -> dict[str, np.ndarray]:
@@ -211,7 +221,14 @@ def read_npz(
             if bad:
                 raise error(f"not a NumPy .npz archive (it holds {bad[:3]})")
         with np.load(io.BytesIO(data), allow_pickle=False) as z:
-            return {k: np.asarray(z[k]) for k in z.files}
+            names = z.files
+        if len(names) < 2 or total < _PARALLEL_BYTES:
+            return dict(_members(data, names))
+        # large archives: members decompressed in parallel (zlib releases the GIL)
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+        with ThreadPoolExecutor(max(1, min(len(names), cores or 1))) as pool:
+            parts = list(pool.map(lambda k: _members(data, [k])[0], names))
+        return dict(parts)
     except ForcesenseError:
         raise
     except ValueError as exc:

@@ -62,7 +62,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.stats import chi2 as _chi2_dist
+from scipy.special import chdtri  # χ²'s inverse survival function (scipy.stats.chi2.isf's)
 
 from forcesense._validate import FloatArray, as_float_array, readonly
 from forcesense.errors import InputError
@@ -214,11 +214,11 @@ class ContactTracker:
         self.jump_probability = _number(jump_probability, "jump_probability", 0.0, 1.0,
                                         lo_open=True)  # fmt: skip
         if onset_chi2 is None:
-            self.onset_chi2 = float(_chi2_dist.isf(1e-6, nv))
+            self.onset_chi2 = float(chdtri(nv, 1e-6))
         else:
             self.onset_chi2 = _number(onset_chi2, "onset_chi2", 0.0, 1e12, lo_open=True)
         if release_chi2 is None:
-            self.release_chi2 = min(float(_chi2_dist.isf(1e-3, nv)), self.onset_chi2)
+            self.release_chi2 = min(float(chdtri(nv, 1e-3)), self.onset_chi2)
         else:
             self.release_chi2 = _number(
                 release_chi2, "release_chi2", 0.0, self.onset_chi2, lo_open=True

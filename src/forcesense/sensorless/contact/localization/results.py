@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from scipy.stats import chi2 as _chi2_dist
+from scipy.special import chdtrc  # χ²'s survival function (scipy.stats.chi2.sf's own)
 
 from forcesense._validate import FloatArray
 
@@ -111,7 +111,7 @@ class ContactLocalization:
         """
         if self.dof <= 0:
             return 1.0
-        return float(_chi2_dist.sf(self.chi2, self.dof))
+        return float(chdtrc(self.dof, self.chi2))
 
     @property
     def poor_fit(self) -> bool:

@@ -76,15 +76,23 @@ def _sample_mesh(mesh: LinkMesh, spacing: float) -> tuple[FloatArray, IntArray]:
         faces.append(np.repeat(sel, len(bary)))
     P, w, fi = np.vstack(points), np.concatenate(weights), np.concatenate(faces)
     cell = np.floor((P - P.min(axis=0)) / spacing).astype(np.int64)
-    _, inverse = np.unique(cell, axis=0, return_inverse=True)
-    inverse = inverse.ravel()
-    n_cells = int(inverse.max()) + 1
+    span = cell.max(axis=0) + 1  # one key per cube, in the cubes' lexicographic order
+    key = (cell[:, 0] * span[1] + cell[:, 1]) * span[2] + cell[:, 2]
+    order = np.argsort(key, kind="stable")  # by cube, then by candidate
+    sorted_key = key[order]
+    start = np.flatnonzero(np.r_[True, sorted_key[1:] != sorted_key[:-1]])
+    size = np.diff(np.r_[start, len(P)])
+    inverse = np.empty(len(P), np.int64)  # each candidate's cube
+    inverse[order] = np.repeat(np.arange(len(start)), size)
+    n_cells = len(start)
     area = np.bincount(inverse, w, n_cells).astype(np.float64)
     moments = [np.bincount(inverse, w * P[:, d], n_cells).astype(np.float64) for d in range(3)]
     centroid = np.stack(moments, axis=1) / area[:, None]
-    dist = np.linalg.norm(P - centroid[inverse], axis=1)
-    order = np.lexsort((np.arange(len(P)), dist, inverse))
-    first = order[np.r_[True, inverse[order][1:] != inverse[order][:-1]]]
+    dist = np.linalg.norm(P - centroid[inverse], axis=1)[order]
+    # per cube, the candidate nearest its centroid (the first such: the lowest index)
+    nearest = np.flatnonzero(dist == np.repeat(np.minimum.reduceat(dist, start), size))
+    cube = inverse[order][nearest]
+    first = order[nearest[np.r_[True, cube[1:] != cube[:-1]]]]
     return P[first], fi[first]
 
 
