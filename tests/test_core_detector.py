@@ -157,7 +157,7 @@ def same_state(a, b):
         np.testing.assert_allclose(b.wrench.vector, a.wrench.vector, rtol=1e-10, atol=1e-10,
                                    equal_nan=True)  # fmt: skip
         np.testing.assert_allclose(b.wrench.jacobian, a.wrench.jacobian, rtol=1e-12, atol=1e-14)
-        np.testing.assert_allclose(b.wrench.tau_ext, a.wrench.tau_ext, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(b.wrench.tau_ext, a.wrench.tau_ext, rtol=1e-12, atol=1e-12)
         assert b.wrench.valid == a.wrench.valid and b.wrench.link == a.wrench.link
         assert (a.wrench.weights is None) == (b.wrench.weights is None)
         np.testing.assert_allclose(b.wrench.covariance, a.wrench.covariance, rtol=1e-9,

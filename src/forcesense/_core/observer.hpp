@@ -5,6 +5,7 @@
 
 #include <pinocchio/multibody.hpp>
 
+#include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/serialization.hpp>
 #include <pybind11/numpy.h>
@@ -92,9 +93,21 @@ inline py::object make(const py::object &cls, std::initializer_list<std::pair<Py
   return obj;
 }
 
+// The buffers of Observer::sweep (one per thread).
+struct Sweep {
+  pinocchio::container::aligned_vector<pinocchio::Motion> ov;  // world velocities
+  pinocchio::container::aligned_vector<pinocchio::Force> H, G;  // subtree momentum, gravity
+  explicit Sweep(std::size_t njoints = 0) : ov(njoints), H(njoints), G(njoints) {}
+};
+
 struct Observer {
   Model model, model0, gmodel;  // the robot, without gravity (M·v), with the payload (g)
   Data data, data0, gdata;
+  // every joint 1-DOF (nq = nv = 1): p, Cᵀ·v (and g, where the payload model has the same
+  // kinematics) in one O(n) sweep instead of the Coriolis matrix (Observer::sweep)
+  bool sweepable = false, sweep_g = false;
+  Sweep sw;
+  Vec p_buf, tau_g;
   int nq, nv;
   Vec gain, zero, r, p_prev, u_prev, decay, c_p, c_u, u, r_new;
   double h_last = -1.0;
@@ -127,7 +140,63 @@ struct Observer {
     zero = Vec::Zero(nv);
     inv_limit = Vec::Zero(nv);
     tau_buf = Vec::Zero(nv);
+    p_buf = tau_g = Vec::Zero(nv);
+    sweepable = true;
+    for (pinocchio::JointIndex j = 1; j < model.joints.size(); ++j)
+      sweepable = sweepable && model.joints[j].nq() == 1 && model.joints[j].nv() == 1;
+    sweep_g = sweepable && gmodel.njoints == model.njoints;
+    for (pinocchio::JointIndex j = 1; sweep_g && j < model.joints.size(); ++j)
+      sweep_g = gmodel.parents[j] == model.parents[j] &&
+                gmodel.joints[j].shortname() == model.joints[j].shortname() &&
+                gmodel.jointPlacements[j] == model.jointPlacements[j];
+    sw = Sweep(model.joints.size());
     reset();
+  }
+
+  // p = M(q)·v, Cᵀ(q, v)·v and, with sweep_g, g(q), without the Coriolis matrix: with H_j the
+  // momentum of the subtree of joint j and G_j its weight's wrench (world frame, about the
+  // origin), S_j its axis and v_λ(j) its parent's velocity (world),
+  //   p_j = S_j·H_j,   (Cᵀ·v)_j = ∂T/∂q_j = −(S_j × v_λ(j))·H_j,   g_j = −S_j·G_j,
+  // Cᵀ·v being the gradient of the kinetic energy T = ½·vᵀ·M·v for any C with Ṁ = C + Cᵀ
+  // (Pinocchio's). Two passes over the joints (world-frame Jacobian columns from
+  // computeJointJacobians), not the O(n²) Coriolis matrix.
+  template <class Q, class V>
+  void sweep(Data &d, Data &gd, Sweep &b, const Q &q, const V &v, double *p, double *ctv,
+             double *g) const {
+    using pinocchio::Force;
+    using pinocchio::Motion;
+    pinocchio::computeJointJacobians(model, d, q);
+    const auto grav = gmodel.gravity.linear();
+    const std::size_t nj = model.joints.size();
+    b.ov[0].setZero();
+    for (std::size_t j = 1; j < nj; ++j) {
+      const int iv = model.idx_vs[j];
+      const Motion S(d.J.col(iv));
+      b.ov[j] = b.ov[model.parents[j]] + S * v[iv];
+      b.H[j] = d.oMi[j].act(model.inertias[j]) * b.ov[j];
+      if (sweep_g) {
+        const auto &I = gmodel.inertias[j];
+        const Eigen::Vector3d c = d.oMi[j].act(I.lever());
+        const Eigen::Vector3d f = I.mass() * grav;
+        b.G[j] = Force(f, c.cross(f));
+      }
+    }
+    for (std::size_t j = nj - 1; j >= 1; --j) {
+      const int iv = model.idx_vs[j];
+      const Motion S(d.J.col(iv));
+      const std::size_t up = model.parents[j];
+      p[iv] = S.dot(b.H[j]);
+      ctv[iv] = -S.cross(b.ov[up]).dot(b.H[j]);
+      if (sweep_g) g[iv] = -S.dot(b.G[j]);
+      if (up > 0) {
+        b.H[up] += b.H[j];
+        if (sweep_g) b.G[up] += b.G[j];
+      }
+    }
+    if (!sweep_g) {
+      pinocchio::computeGeneralizedGravity(gmodel, gd, q);
+      std::copy(gd.g.data(), gd.g.data() + nv, g);
+    }
   }
 
   void reset() {
@@ -137,15 +206,22 @@ struct Observer {
     disarm();
   }
 
-  // u = τ + C(q,v)ᵀ·v − g(q) and p = M(q)·v (in data0.tau), for one sample.
+  // u = τ + C(q,v)ᵀ·v − g(q) and p = M(q)·v (in p_buf), for one sample.
   template <class Q, class V, class T>
   void terms(const Q &q, const V &v, const T &tau) {
+    if (sweepable) {
+      sweep(data, gdata, sw, q, v, p_buf.data(), u.data(), tau_g.data());
+      u += tau;
+      u -= tau_g;
+      return;
+    }
     pinocchio::computeCoriolisMatrix(model, data, q, v);
     pinocchio::computeGeneralizedGravity(gmodel, gdata, q);
     pinocchio::rnea(model0, data0, q, zero, v);
     u.noalias() = data.C.transpose() * v;
     u += tau;
     u -= gdata.g;
+    p_buf = data0.tau;
   }
 
   void coefficients(double h) {
@@ -161,7 +237,7 @@ struct Observer {
   template <class Q, class V, class T>
   bool advance_impl(double h, const Q &q, const V &v, const T &tau) {
     terms(q, v, tau);
-    const Vec &p = data0.tau;
+    const Vec &p = p_buf;
     if (h > 0.0) {
       coefficients(h);
       r_new = decay.cwiseProduct(r) + c_p.cwiseProduct(p - p_prev) - c_u.cwiseProduct(u_prev);
@@ -336,9 +412,18 @@ struct Observer {
 #pragma omp parallel num_threads(team(threads, n)) reduction(&& : ok)
       {
         Data dl(model), d0l(model0), gdl(gmodel);
+        Sweep bl(model.joints.size());
+        Vec gl(nv);
 #pragma omp for schedule(static)
         for (py::ssize_t k = 0; k < n; ++k) {
           Eigen::Map<const Vec> Q(Qp + k * nq, nq), V(Vp + k * nv, nv), T(Tp + k * nv, nv);
+          if (sweepable) {
+            sweep(dl, gdl, bl, Q, V, P.col(k).data(), U.col(k).data(), gl.data());
+            U.col(k) += T;
+            U.col(k) -= gl;
+            ok = ok && U.col(k).allFinite() && P.col(k).allFinite();
+            continue;
+          }
           pinocchio::computeCoriolisMatrix(model, dl, Q, V);
           pinocchio::computeGeneralizedGravity(gmodel, gdl, Q);
           pinocchio::rnea(model0, d0l, Q, zero, V);
