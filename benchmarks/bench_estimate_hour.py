@@ -21,7 +21,9 @@ Figures:
   model for 7 joints is ``auto`` → the six-component wrench, weighted; beside it a point
   force's) and the detector (run of observer + detector − observer's run, no localization).
 
-Target (issue 21): an hour of 1 kHz data end to end under 30 s (PASS/MISS on the projection).
+Targets (issue 21): an hour of 1 kHz data end to end under 30 s (PASS/MISS on the projection);
+``ContactMonitor.run`` ≥ 300,000 samples/s on the hour (its own time, as the summary reports
+it, which includes localizing every detected event on the meshes).
 
 Usage::
 
@@ -57,6 +59,7 @@ from forcesense.sensorless.replay import ReplayOptions, replay, resolved_contact
 RATE = 1000.0
 HOUR = 3_600_000
 TARGET_S = 30.0
+TARGET_MONITOR = 300_000  # ContactMonitor.run [samples/s]: an hour in 12 s (issue: < 15 s)
 NOISE = 0.05
 FRAME = "panda_link8"
 FORCE = np.array([0.0, 0.0, -25.0])
@@ -271,6 +274,10 @@ def report(res: dict[str, Any]) -> None:
     print(f"  CLI overhead (interpreter, imports, summary, checks): {res['cli_overhead_s']:.2f} s;"
           f" monitor {ip['samples_per_s_monitor']:,.0f} samples/s; projected hour in process "
           f"{ip['projected_hour_s']:.1f} s")  # fmt: skip
+    sps = ip["samples_per_s_monitor"]
+    print(f"  {'PASS' if sps >= TARGET_MONITOR else 'MISS'}: ContactMonitor.run "
+          f"{sps:,.0f} samples/s, {ip['monitor_run_s']:.1f} s, {res['events']} events localized "
+          f"(target ≥ {TARGET_MONITOR:,} samples/s)")  # fmt: skip
     print(f"\nthe monitor's parts on {p['samples']:,} samples (µs/sample): observer run "
           f"{p['observer_run_us']:.2f}, solve_many ({p['contact_model']}, weighted "
           f"{p['weighted']}) {p['solve_many_us']:.2f} (a point force: "

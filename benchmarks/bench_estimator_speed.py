@@ -35,7 +35,9 @@ Figures:
   thresholds with model terms, the contact at the last link: floor, update, ratio, run.
 
 Targets (issue 21): ``ContactMonitor.update`` ≤ 1.5 × the floor of its Pinocchio calls (one
-core); ``ContactMonitor.run`` ≥ 300,000 samples/s on all cores of the process (printed).
+core); ``ContactMonitor.run`` ≥ 300,000 samples/s on all cores of the process (printed; on
+these few seconds of data the fixed cost of a run weighs in, see the length table;
+``bench_estimate_hour.py`` gives the figure on an hour).
 
 Absolute times drift by tens of percent between runs on a shared machine; the ratios, taken in
 the same rounds, are what to compare.
@@ -418,7 +420,8 @@ def report(res: dict[str, Any]) -> None:
               f"{fmt(row['x_floor'], '10.3f'):>10}")  # fmt: skip
     t = res["run_target"]
     print(f"  {'PASS' if t['pass'] else 'MISS'}: ContactMonitor.run on {t['threads']} cores = "
-          f"{fmt(t['samples_per_s'], ',.0f')} samples/s (target ≥ {TARGET_RUN:,.0f})")  # fmt: skip
+          f"{fmt(t['samples_per_s'], ',.0f')} samples/s on {res['samples']:,} samples (target "
+          f"≥ {TARGET_RUN:,.0f}; on an hour: bench_estimate_hour.py)")  # fmt: skip
     ls = res["length_scaling"]
     print("\nrecording length, ContactMonitor.run (warm) samples  µs/sample")
     for r in ls["rows"]:

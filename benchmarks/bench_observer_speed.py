@@ -9,14 +9,16 @@ machine falls on all contenders alike.
 
 Figures:
 
-* **per sample** [µs] and the ratio to the Python floor: (a) the floor, the observer's three
-  Pinocchio calls (``computeCoriolisMatrix``, ``computeGeneralizedGravity``, ``rnea`` without
-  gravity for M·v) from Python; (b) the same three calls from C++ in one Python call (the
-  compiled core's ``floor``); (c) the peer, a clean hand-written exact observer over Pinocchio
-  in plain Python/NumPy (same maths, fresh arrays, no checks; it must agree with forcesense
-  to ≤ 1e-9 N·m); (d) ``MomentumObserver.update(sample)``, compiled core, a fresh observer
-  per round (its first samples take the Python path); (e) ``step(t, q, dq, tau)``; (f)
-  ``update`` with ``backend="numpy"``;
+* **per sample** [µs] and the ratio to the Python floor: (a) the floor, the three Pinocchio calls of
+  an exact observer written by hand (``computeCoriolisMatrix``, ``computeGeneralizedGravity``,
+  ``rnea`` without gravity for M·v) from Python, the issue's floor. The compiled core no longer
+  makes them: for robots of 1-DOF joints it gets M·v, Cᵀ·v and g in one O(n) sweep over the joints
+  (``computeJointJacobians`` and two passes, ``_core/observer.hpp``), so its ratios fall below 1;
+  (b) the same three calls from C++ in one Python call (the compiled core's ``floor``); (c) the
+  peer, a clean hand-written exact observer over Pinocchio in plain Python/NumPy (same maths, fresh
+  arrays, no checks; it must agree with forcesense to ≤ 1e-9 N·m); (d)
+  ``MomentumObserver.update(sample)``, compiled core, a fresh observer per round (its first samples
+  take the Python path); (e) ``step(t, q, dq, tau)``; (f) ``update`` with ``backend="numpy"``;
 * **batch** [samples/s]: ``run(recording)`` on one core and on all cores of the process, with
   the NumPy core, and the batch floors (the Python and C++ floor loops over the recording);
   run's τ_ext must equal the update path's to ≤ 1e-12 N·m;
