@@ -918,13 +918,14 @@ def test_bench_bag_read_quick():
         assert r["wall_s"] > 0 and r["messages_per_s"] > 0 and r["samples"] == 20_000
     assert isinstance(out["meets_target"], bool)
     # timing, loose (shared 2-core machines): 20,000 messages read in 0.045 s today (target
-    # 0.2 s, i.e. 100× real time), 8.5-9.5× faster than rosbags' plain loop in the same run,
-    # and faster than the estimator replays them (29,000 samples/s); a per-message decode
-    # path instead of the bulk decoder is about as slow as the baseline
+    # 0.2 s, i.e. 100× real time), 8.5-9.5× faster than rosbags' plain loop in the same run;
+    # a per-message decode path instead of the bulk decoder is about as slow as the baseline.
+    # Since the compiled observer (issue 21) the estimator replays them faster than the bag
+    # reads them (650k against 430k samples/s), so which one limits is only reported.
     fs = out["runs"]["forcesense"]
     assert fs["wall_s"] < 1.0 and fs["real_time_factor"] > 20.0
     assert out["speedup_vs_baseline"] > 2.5
-    assert out["io_limited"] is False
+    assert isinstance(out["io_limited"], bool)
 
 
 def test_damage_records_are_json(tmp_path):
