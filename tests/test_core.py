@@ -213,14 +213,25 @@ def test_a_nonfinite_batch_output_falls_back_per_sample(robot, rec):
     assert obs.last_out_of_range is False
 
 
-def test_velocity_filter_and_standstill_friction_stay_on_the_python_path(robot, rec):
-    inputs = JointTorqueInput(robot)
-    a = MomentumObserver(robot, inputs, velocity_cutoff=30.0, backend=BACKENDS[-1])
-    b = MomentumObserver(robot, inputs, velocity_cutoff=30.0, backend="numpy")
-    ua = np.array([e.tau_ext for e in map(a.update, samples_of(rec))])
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_velocity_filter_batch_is_its_per_sample_path(robot, rec, backend):
+    inputs = JointTorqueInput(robot, torque_noise=0.05)
+    a = MomentumObserver(robot, inputs, velocity_cutoff=30.0, backend=backend,
+                         velocity_noise=0.01)  # fmt: skip
+    b = MomentumObserver(robot, inputs, velocity_cutoff=30.0, backend="numpy",
+                         velocity_noise=0.01)  # fmt: skip
+    ups = list(map(a.update, samples_of(rec)))
+    ua = np.array([e.tau_ext for e in ups])
     ub = np.array([e.tau_ext for e in map(b.update, samples_of(rec))])
     np.testing.assert_allclose(ua, ub, atol=TOL)
-    np.testing.assert_allclose(a.run(rec).tau_ext, ua, atol=TOL)
+    series = a.run(rec)
+    assert a.last_run_batched
+    np.testing.assert_allclose(series.tau_ext, ua, rtol=0, atol=TOL)
+    S = [np.full(robot.nv, np.nan) if e.std is None else e.std for e in ups]
+    np.testing.assert_allclose(series.std, S, rtol=1e-12, atol=1e-15, equal_nan=True)
+    # the filter matters: without it the estimates differ by far more than the tolerance
+    plain = MomentumObserver(robot, inputs, backend=backend).run(rec).tau_ext
+    assert np.abs(plain - ua).max() > 1e3 * TOL
 
 
 def test_the_backend_is_chosen_by_the_environment():
@@ -269,19 +280,41 @@ def test_a_nonfinite_step_is_refused_by_the_core_and_changes_nothing(robot, rec,
 
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("friction", ["band", "stick"])
-def test_standstill_friction_batch_is_its_per_sample_path(robot, rec, backend, friction):
+@pytest.mark.parametrize("cutoff", [None, 40.0])
+def test_standstill_friction_batch_is_its_per_sample_path(robot, rec, backend, friction, cutoff):
     nv = robot.nv
     drive = DriveModel(robot.joint_names, gains=np.full(nv, 3.0), coulomb=np.full(nv, 0.4),
                        viscous=np.full(nv, 0.05))  # fmt: skip
     inputs = JointTorqueInput(robot, drive=drive, current_noise=0.01, friction=friction)
     slow = rec.dq * np.where(rec.t[:, None] % 0.5 < 0.2, 0.01, 1.0)  # pauses: the band's regime
     rec_i = replace(rec, dq=slow, current=(rec.tau + 0.4 * np.tanh(slow / drive.v_eps)) / 3.0)
-    obs = MomentumObserver(robot, inputs, gain=50.0, backend=backend)
+    obs = MomentumObserver(robot, inputs, gain=50.0, backend=backend, velocity_cutoff=cutoff)
     ups = [obs.update(s) for s in samples_of(rec_i)]
-    series = MomentumObserver(robot, inputs, gain=50.0, backend=backend).run(rec_i)
+    batch = MomentumObserver(robot, inputs, gain=50.0, backend=backend, velocity_cutoff=cutoff)
+    series = batch.run(rec_i)
+    assert batch.last_run_batched
     U = np.array([e.tau_ext for e in ups])
     S = np.array([np.full(nv, np.nan) if e.std is None else e.std for e in ups])
     np.testing.assert_allclose(series.tau_ext, U, rtol=0, atol=TOL)
     np.testing.assert_allclose(series.std, S, rtol=1e-12, atol=1e-15, equal_nan=True)
     assert [e.valid for e in ups] == list(series.valid)
     assert np.nanmax(S) > np.nanmin(S) * 1.5  # the band's std moves with the speed
+
+
+def test_the_batch_helpers_fallbacks_are_the_compiled_ones(monkeypatch):
+    rng = np.random.default_rng(5)
+    h = np.full(400, 1e-3)
+    h[100:110] = 1.7e-3  # intervals that change: the factor is recomputed there
+    u, q = rng.normal(size=(400, 7)), np.cumsum(rng.normal(0.0, 1e-3, (400, 7)), axis=0)
+    y0 = rng.normal(size=7)
+    got = [core.lowpass_exact(h, 2 * np.pi * 30.0, u, y0, 1e-3, -np.expm1(-2 * np.pi * 30e-3)),
+           core.play_series(q, 2e-3, q[0])]  # fmt: skip
+    monkeypatch.setattr(core, "_FAST", None)
+    ref = [core.lowpass_exact(h, 2 * np.pi * 30.0, u, y0, 1e-3, -np.expm1(-2 * np.pi * 30e-3)),
+           core.play_series(q, 2e-3, q[0])]  # fmt: skip
+    np.testing.assert_array_equal(got[0][0], ref[0][0])
+    assert got[0][1:] == ref[0][1:] == (1e-3, -np.expm1(-2 * np.pi * 30e-3))
+    np.testing.assert_array_equal(got[1], ref[1])
+    # the play operator: within d of q, and still while |Δq| stays inside the band
+    assert np.all(np.abs(q - got[1]) <= 2e-3 + 1e-15)
+    assert np.any(np.diff(got[1], axis=0) == 0.0) and np.any(np.diff(got[1], axis=0) != 0.0)

@@ -32,13 +32,15 @@ __all__ = [
     "INTERFACE",
     "default_threads",
     "detector_core",
+    "lowpass_exact",
     "lowpass_series",
     "monitor_core",
+    "play_series",
     "point_force_core",
     "observer_core",
 ]
 
-INTERFACE = 5  # the compiled module's interface this Python code expects (fast.cpp says its own)
+INTERFACE = 6  # the compiled module's interface this Python code expects (fast.cpp says its own)
 
 
 def _load() -> tuple[Any, str]:
@@ -184,6 +186,50 @@ def lowpass_series(h: FloatArray, tc: float, x: FloatArray, y0: FloatArray) -> F
     for k, hk in enumerate(h.tolist()):
         a = math.exp(-hk / max(tc, hk))
         y = a * y + (1.0 - a) * x[k]
+        out[k] = y
+    return out
+
+
+def lowpass_exact(
+    h: FloatArray, omega: float, u: FloatArray, y0: FloatArray, h0: float, b0: float
+) -> tuple[FloatArray, float, float]:
+    """The velocity filter's per-sample rule over a batch (``LowPass.propose``/``accept``).
+
+    y_k = y_{k−1} + b·(u_k − y_{k−1}), b = −expm1(−ω·h_k), recomputed where h_k differs from
+    the last interval (h0, with its b0).
+
+    Args:
+        h: (N,) intervals [s].
+        omega: ω [rad/s].
+        u: (N, n) inputs.
+        y0: (n,) the state.
+        h0: the last interval [s].
+        b0: its factor.
+
+    Returns:
+        (Y (N, n), the last interval, its factor), those of the per-sample rule.
+    """
+    h, u, y0 = (np.ascontiguousarray(v, dtype=float) for v in (h, u, y0))
+    if _FAST is not None:
+        Y, hl, b = _FAST.lowpass_exact(h, float(omega), u, y0, float(h0), float(b0))
+        return np.asarray(Y), float(hl), float(b)
+    out, y, hl, b = np.empty_like(u), y0.copy(), h0, b0
+    for k, hk in enumerate(h.tolist()):
+        if hk != hl:
+            hl, b = hk, -math.expm1(-omega * hk)
+        y = y + b * (u[k] - y)
+        out[k] = y
+    return out, hl, b
+
+
+def play_series(q: FloatArray, d: float, y0: FloatArray) -> FloatArray:
+    """The play operator y_k = min(max(y_{k−1}, q_k − d), q_k + d) over (N, n) q, from y0."""
+    q, y0 = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(y0, dtype=float)
+    if _FAST is not None:
+        return np.asarray(_FAST.play_series(q, float(d), y0))
+    out, y = np.empty_like(q), y0
+    for k in range(len(q)):
+        y = np.minimum(np.maximum(y, q[k] - d), q[k] + d)
         out[k] = y
     return out
 

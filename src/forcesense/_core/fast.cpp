@@ -58,6 +58,48 @@ py::array_t<double> lowpass_series(CArr h, double tc, CArr X, CArr y0) {
   return out;
 }
 
+// The velocity filter over a batch (estimation/filters.py, LowPass.propose then accept per
+// sample): y_k = y_{k−1} + b·(u_k − y_{k−1}), b = −expm1(−ω·h_k) recomputed where h_k differs
+// from the last h. Returns (Y (N, n), the last h, its b).
+py::tuple lowpass_exact(CArr h, double omega, CArr U, CArr y0, double h0, double b0) {
+  const py::ssize_t n = h.size(), m = y0.size();
+  if (U.size() != n * m) throw std::invalid_argument("lowpass_exact: wrong sizes");
+  py::array_t<double> out({n, m});
+  double *o = out.mutable_data();
+  const double *u = U.data(), *hp = h.data();
+  std::vector<double> y(y0.data(), y0.data() + m);
+  double hl = h0, b = b0;
+  for (py::ssize_t k = 0; k < n; ++k) {
+    if (hp[k] != hl) {
+      hl = hp[k];
+      b = -std::expm1(-omega * hl);
+    }
+    for (py::ssize_t j = 0; j < m; ++j) {
+      y[j] = y[j] + b * (u[k * m + j] - y[j]);
+      o[k * m + j] = y[j];
+    }
+  }
+  return py::make_tuple(out, hl, b);
+}
+
+// The play (backlash) operator of the "stick" friction model over a batch
+// (estimation/friction_state.py): y_k = min(max(y_{k−1}, q_k − d), q_k + d), from y0.
+py::array_t<double> play_series(CArr Q, double d, CArr y0) {
+  const py::ssize_t m = y0.size(), n = m ? Q.size() / m : 0;
+  if (Q.size() != n * m) throw std::invalid_argument("play_series: wrong sizes");
+  py::array_t<double> out({n, m});
+  double *o = out.mutable_data();
+  const double *q = Q.data();
+  std::vector<double> y(y0.data(), y0.data() + m);
+  for (py::ssize_t k = 0; k < n; ++k)
+    for (py::ssize_t j = 0; j < m; ++j) {
+      const double x = q[k * m + j];
+      y[j] = std::min(std::max(y[j], x - d), x + d);
+      o[k * m + j] = y[j];
+    }
+  return out;
+}
+
 int max_threads() {
 #ifdef _OPENMP
   return omp_get_max_threads();
@@ -71,7 +113,7 @@ int max_threads() {
 PYBIND11_MODULE(_fast, mod) {
   mod.doc() = "forcesense's compiled momentum observer core (see forcesense._core).";
   mod.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
-  mod.attr("INTERFACE") = 5;  // forcesense._core.INTERFACE: raised with every change of it
+  mod.attr("INTERFACE") = 6;  // forcesense._core.INTERFACE: raised with every change of it
 #ifdef _OPENMP
   mod.attr("OPENMP") = true;
 #else
@@ -79,6 +121,8 @@ PYBIND11_MODULE(_fast, mod) {
 #endif
   mod.def("max_threads", &max_threads);
   mod.def("lowpass_series", &lowpass_series);
+  mod.def("lowpass_exact", &lowpass_exact);
+  mod.def("play_series", &play_series);
   fs_detector::bind(mod);
   fs_wrench::bind(mod);
   fs_monitor::bind(mod);

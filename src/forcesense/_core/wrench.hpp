@@ -88,23 +88,29 @@ struct PointForce {
     }
   }
 
+  // (J·Jᵀ + λI)⁻¹·J·τ for k components (K: k at compile time, or -1): σ_min² ≥ 1/tr(A⁻¹) − λ,
+  // σ_max² ≤ tr(J·Jᵀ). Coefficient-wise products (lazyProduct): no GEMM set-up for 6×7.
+  template <int K>
+  bool bounded_k(const RowsMat &L, const Eigen::VectorXd &tw, double floor2, double *W) const {
+    constexpr int D = K < 0 ? Eigen::Dynamic : K;
+    using Small = Eigen::Matrix<double, D, D, 0, 6, 6>;  // (no heap)
+    using SmallVec = Eigen::Matrix<double, D, 1, 0, 6, 1>;
+    Small A = L.lazyProduct(L.transpose());
+    const double tr = A.trace();
+    A.diagonal().array() += lam;
+    const Small Ai = A.inverse();
+    const double tri = Ai.trace();
+    const double s2 = tri > 0 ? 1.0 / tri - lam : -1.0;
+    if (!(s2 > rtol2 * tr && s2 > floor2) || !Ai.allFinite()) return false;
+    const SmallVec b = L.lazyProduct(tw);
+    const SmallVec w = Ai.lazyProduct(b);
+    std::copy(w.data(), w.data() + k, W);
+    return true;
+  }
+
   // The trace bounds' solve (solve.py, _fast): false where they do not prove observability.
   bool bounded(const RowsMat &L, const Eigen::VectorXd &tw, double floor2, double *W) const {
-    if (!point) {  // (J·Jᵀ + λI)⁻¹: σ_min² ≥ 1/tr(A⁻¹) − λ, σ_max² ≤ tr(J·Jᵀ)
-      using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 6>;
-      using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 6, 1>;  // (no heap)
-      Small A = L * L.transpose();
-      const double tr = A.trace();
-      A.diagonal().array() += lam;
-      const Small Ai = A.inverse();
-      const double tri = Ai.trace();
-      const double s2 = tri > 0 ? 1.0 / tri - lam : -1.0;
-      if (!(s2 > rtol2 * tr && s2 > floor2) || !Ai.allFinite()) return false;
-      const SmallVec b = L * tw;
-      const SmallVec w = Ai * b;
-      std::copy(w.data(), w.data() + k, W);
-      return true;
-    }
+    if (!point) return k == 6 ? bounded_k<6>(L, tw, floor2, W) : bounded_k<-1>(L, tw, floor2, W);
     double a00 = L.row(0).dot(L.row(0)), a01 = L.row(0).dot(L.row(1)),
            a02 = L.row(0).dot(L.row(2)), a11 = L.row(1).dot(L.row(1)),
            a12 = L.row(1).dot(L.row(2)), a22 = L.row(2).dot(L.row(2));

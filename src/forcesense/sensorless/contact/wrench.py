@@ -444,7 +444,10 @@ class ContactWrenchEstimator:
             nthreads = default_threads() if threads is None else max(1, int(threads))
             W, good = self._batch_core().run(np.ascontiguousarray(Q), np.ascontiguousarray(T),
                                              *fast, nthreads)  # fmt: skip
-            out[:, self.model_mask] = W
+            if W.shape[1] == 6:
+                out = W  # every component estimated: the solve's own array
+            else:
+                out[:, self.model_mask] = W
             todo = np.flatnonzero(~good)
         for k in todo.tolist():  # near a blind direction (or no compiled core): per sample
             noise, bk = self._noise_of(S[k] if S is not None and stated[k] else None)

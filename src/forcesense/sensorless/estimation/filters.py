@@ -36,6 +36,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from forcesense._core import lowpass_exact
 from forcesense._validate import FloatArray, positive
 
 __all__ = ["FilteredDerivative", "LowPass", "noise_gain"]
@@ -89,6 +90,21 @@ class LowPass:
         y = self.propose(u, h)
         self.accept(y)
         return y
+
+    def propose_many(self, u: FloatArray, h: FloatArray) -> tuple[FloatArray, tuple] | None:
+        """:meth:`step` over samples ``u`` (N, n) at intervals ``h`` (N,) [s], state unchanged.
+
+        Returns the outputs (N, n) and the state for :meth:`accept_many`; None before the
+        first sample (that one gives ``u`` itself: step it).
+        """
+        if not self._started:
+            return None
+        y, h_last, b = lowpass_exact(h, self.omega, u, self.y, self._h, self._b)
+        return y, (y[-1].copy() if len(y) else self.y, h_last, b)
+
+    def accept_many(self, state: tuple) -> None:
+        """Keep the state of :meth:`propose_many` (its last output, interval and factor)."""
+        self.y, self._h, self._b = state
 
 
 class FilteredDerivative:

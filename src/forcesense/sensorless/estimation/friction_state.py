@@ -54,6 +54,7 @@ import math
 
 import numpy as np
 
+from forcesense._core import play_series
 from forcesense._validate import FloatArray, positive
 from forcesense.errors import InputError
 from forcesense.robot.drive import DriveModel
@@ -138,24 +139,53 @@ class StandstillFriction:
 
         Sets :attr:`std` (std_f of this sample); :meth:`accept` commits the state.
         """
-        slide = self.sliding(dq)
         if self.mode == "band":  # the smooth model's estimate, the whole band in its std
             self.std = (1.0 - np.abs(np.tanh(dq * self.inv_eps))) * self._band_std
-            return self.gains * raw - slide
-        w = np.clip((np.abs(dq) - self.v_stick) * self._inv_ramp, 0.0, 1.0)
+            return self.gains * raw - self.sliding(dq)
         d = self.presliding
         y = q if self._y is None else np.minimum(np.maximum(self._y, q - d), q + d)
+        tau, self.std, rho = self._stick(raw, q, dq, y)
+        self._pending = (y, rho)
+        return tau
+
+    def _stick(self, raw: FloatArray, q: FloatArray, dq: FloatArray,
+               y: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:  # fmt: skip
+        """(τ, std_f, ρ) of the "stick" model for the play state y, elementwise (any shape)."""
+        slide = self.sliding(dq)
+        w = np.clip((np.abs(dq) - self.v_stick) * self._inv_ramp, 0.0, 1.0)
         rho = (q - y) * self._inv_pre
         a, b = self.rest_interval(rho)
         # sliding weight: 0 below v_ε, 1 from 3·v_ε, times how far the presliding has gone
         # in the direction of motion
         w *= np.clip(rho * np.sign(dq), 0.0, 1.0)
-        self._pending = (y, rho)
         rest_w = 1.0 - w
-        self.std = rest_w * (b - a) * _INV_SQRT12
-        return self.gains * raw - (w * slide + rest_w * 0.5 * (a + b))
+        std = rest_w * (b - a) * _INV_SQRT12
+        return self.gains * raw - (w * slide + rest_w * 0.5 * (a + b)), std, rho
 
     def accept(self) -> None:
         """Commit the stick state of the last :meth:`propose`."""
         if self._pending is not None:
             self._y, self.rho = self._pending
+
+    def propose_many(self, raw: FloatArray, q: FloatArray,
+                     dq: FloatArray) -> tuple[FloatArray, FloatArray, tuple]:  # fmt: skip
+        """:meth:`propose` then :meth:`accept` over (N, nv) samples, without changing the state.
+
+        Returns:
+            τ (N, nv) [N·m], std_f (N, nv) [N·m] of every sample, and the state after the
+            last one, for :meth:`accept_many` (the play operator runs compiled where built).
+        """
+        if self.mode == "band":
+            std = (1.0 - np.abs(np.tanh(dq * self.inv_eps))) * self._band_std
+            return self.gains * raw - self.sliding(dq), std, (None, None, std[-1].copy())
+        start = q[0] if self._y is None else self._y
+        y = play_series(q, self.presliding, start)
+        tau, std, rho = self._stick(raw, q, dq, y)
+        return tau, std, (y[-1].copy(), rho[-1].copy(), std[-1].copy())
+
+    def accept_many(self, state: tuple) -> None:
+        """Keep the state :meth:`propose_many` returned."""
+        y, rho, self.std = state
+        if y is not None:
+            self._y, self.rho = y, rho
+            self._pending = (y, rho)

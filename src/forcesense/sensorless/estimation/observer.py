@@ -67,8 +67,6 @@ from forcesense.sensorless.estimation.samples import (
 
 __all__ = ["MomentumObserver", "momentum_noise_factors"]
 
-SQRT3 = math.sqrt(3.0)
-
 
 def momentum_noise_factors(
     gain: ArrayLike, h: float, velocity_cutoff: float | None = None
@@ -279,11 +277,11 @@ class MomentumObserver(ExternalTorqueEstimator):
         """Reset, then estimate every sample of ``recording``: the same numbers as :meth:`update`.
 
         The first samples (until the period is learnt) go through the per-sample step; the
-        rest, when the stream is steady (no clock jump, every torque within its limit, no
-        velocity filter or standstill friction state), in one batch: the dynamics of all
-        samples in parallel, then the observer's recurrence with the per-sample rule for the
-        interval. Anything else goes per sample. Columns are matched to the robot's joints by
-        name.
+        rest, when the stream is steady (no clock jump, every torque within its limit), in one
+        batch: the velocity filter and the standstill friction model with their per-sample
+        rules, the dynamics of all samples in parallel, then the observer's recurrence with the
+        per-sample rule for the interval. Anything else goes per sample. Columns are matched
+        to the robot's joints by name.
 
         Args:
             recording: the samples.
@@ -321,33 +319,39 @@ class MomentumObserver(ExternalTorqueEstimator):
         self, t: FloatArray, Q: FloatArray, DQ: FloatArray, RAW: FloatArray, threads: int | None
     ) -> tuple[FloatArray, FloatArray | None, np.ndarray] | None:
         """The steady rest of a replay in one batch, or None (nothing changed) to go per sample."""
-        fstate = self._fstate  # the "band" model is stateless (its std's low-pass aside)
-        band = fstate is not None and fstate.mode == "band"
-        if self._learning or self._pending or self._vf is not None or (fstate and not band):
+        fstate, vf = self._fstate, self._vf
+        if self._learning or self._pending:
             return None
         h = np.diff(t, prepend=self._t_prev)
         if not (np.all(h > 0.0) and np.all(h <= self._jump_at)):
             return None
-        inputs = self.inputs
+        inputs, V, vf_state, f_state = self.inputs, DQ, (), ()
+        if vf is not None:  # the velocity filter, its per-sample rule over the batch
+            got = vf.propose_many(DQ, h)
+            if got is None:
+                return None
+            V, vf_state = got
         if fstate is not None:  # StandstillFriction.propose, over all samples
-            tau = fstate.gains * RAW - fstate.sliding(DQ)
+            tau, f_std, f_state = fstate.propose_many(RAW, Q, V)
         else:
-            tau = RAW if inputs.drive is None else self._law(RAW, DQ)
+            tau = RAW if inputs.drive is None else self._law(RAW, V)
         x = tau * inputs.inv_limit
         if not np.all(np.einsum("ij,ij->i", x, x) < 1.0):  # out of range: the per-sample rules
             return None
         nthreads = default_threads() if threads is None else max(1, int(threads))
         R = self._core.run(self._t_prev, np.ascontiguousarray(t), np.ascontiguousarray(Q),
-                           np.ascontiguousarray(DQ), np.ascontiguousarray(tau),
+                           np.ascontiguousarray(V), np.ascontiguousarray(tau),
                            nthreads)  # fmt: skip
         if R is None:
             return None
+        if vf is not None:
+            vf.accept_many(vf_state)
         S = self._batch_std(Q)
-        if fstate is not None:  # the band's std, low-passed like the estimate (_noise_std)
-            band_std = (1.0 - np.abs(np.tanh(DQ * fstate.inv_eps))) * (fstate.level / SQRT3)
-            start = band_std[0] if self._fstd is None else self._fstd
-            f = lowpass_series(h, self.settle_time / 3.0, band_std, start)
-            fstate.std, self._fstd = band_std[-1].copy(), f[-1].copy()
+        if fstate is not None:  # the friction's std, low-passed like the estimate (_noise_std)
+            fstate.accept_many(f_state)
+            start = f_std[0] if self._fstd is None else self._fstd
+            f = lowpass_series(h, self.settle_time / 3.0, f_std, start)
+            self._fstd = f[-1].copy()
             S = f if S is None else np.sqrt(S * S + f * f)
         F = np.zeros((len(t), 3), dtype=bool)
         F[:, 0] = h > self._gap_limit
