@@ -73,7 +73,7 @@ struct Detector {
            double onset_frac, int debounce_, bool with_localizer, py::object state_cls)
       : has_model(!robot.empty()), nv(nv_), cls(std::move(state_cls)) {
     if (has_model) {
-      model.loadFromString(robot);
+      model = parsed_model(robot);
       data = Data(model);
       if (model.nv != nv) throw std::invalid_argument("detector: model size");
       abs_pi = vec_of(pi_abs, 10 * nv, "abs_pi");

@@ -48,11 +48,7 @@ inline bool within(const double *x, int n, const Vec &bound) {
   return true;
 }
 
-inline Model load_model(const std::string &text) {
-  Model m;
-  m.loadFromString(text);
-  return m;
-}
+inline Model load_model(const std::string &text) { return parsed_model(text); }
 
 inline py::array_t<double> to_array(const Vec &v) {
   py::array_t<double> out(v.size());

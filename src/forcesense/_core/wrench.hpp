@@ -47,7 +47,7 @@ struct PointForce {
              double rtol_sq, double rtol_, double max_std_, bool adaptive_, CArr COV)
       : rows(std::move(components)), lam(damping), rtol2(rtol_sq), rtol(rtol_),
         max_std(max_std_), adaptive(adaptive_) {
-    model.loadFromString(text);
+    model = parsed_model(text);
     nv = model.nv;
     k = static_cast<int>(rows.size());
     if (frame < 0 || frame >= static_cast<int>(model.nframes))
