@@ -40,7 +40,7 @@ __all__ = [
     "observer_core",
 ]
 
-INTERFACE = 6  # the compiled module's interface this Python code expects (fast.cpp says its own)
+INTERFACE = 7  # the compiled module's interface this Python code expects (fast.cpp says its own)
 
 
 def _load() -> tuple[Any, str]:
@@ -143,7 +143,7 @@ def detector_core(backend: str | None = None, **settings: Any) -> Any:
 
 def point_force_core(
     model: pin.Model, frame_id: int, rows: list[int], damping: float | None, rtol: float,
-    max_std: float | None, cov: FloatArray | None,
+    max_std: float | None, noise: FloatArray | None, big: float, weighted: bool,
 ) -> Any:  # fmt: skip
     """The batch contact-wrench solve at ``frame_id`` of ``model`` (compiled), or None.
 
@@ -154,16 +154,23 @@ def point_force_core(
         damping: λ ≥ 0 of the damped solve, or None: adaptive (always the SVD).
         rtol: the relative singular-value threshold.
         max_std: the noise threshold [N, N·m], or None.
-        cov: (nv, nv) the configured torque covariance [N²·m²] the SVD judges unstated samples
-            by, or None.
+        noise: the configured torque noise, a std (nv,) [N·m] or a covariance (nv, nv)
+            [N²·m²] (for the samples that state none), or None.
+        big: its largest std along any direction [N·m] (NaN without noise).
+        weighted: a weighted solve (each joint by 1/σ).
     """
     if _FAST is None:
         return None
-    C = np.zeros(0) if cov is None else np.ascontiguousarray(cov, dtype=float)
+    std, cov = np.zeros(0), np.zeros(0)
+    if noise is not None:
+        std = np.sqrt(np.diagonal(noise)) if noise.ndim == 2 else noise
+        cov = noise if noise.ndim == 2 else cov
     return _FAST.PointForce(
         model.saveToString(), int(frame_id), list(rows),
         0.0 if damping is None else float(damping), float(rtol) ** 2, float(rtol),
-        math.nan if max_std is None else float(max_std), damping is None, C,
+        math.nan if max_std is None else float(max_std), damping is None,
+        np.ascontiguousarray(cov, dtype=float), np.ascontiguousarray(std, dtype=float),
+        float(big), bool(weighted),
     )  # fmt: skip
 
 

@@ -113,7 +113,7 @@ int max_threads() {
 PYBIND11_MODULE(_fast, mod) {
   mod.doc() = "forcesense's compiled momentum observer core (see forcesense._core).";
   mod.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
-  mod.attr("INTERFACE") = 6;  // forcesense._core.INTERFACE: raised with every change of it
+  mod.attr("INTERFACE") = 7;  // forcesense._core.INTERFACE: raised with every change of it
 #ifdef _OPENMP
   mod.attr("OPENMP") = true;
 #else

@@ -42,11 +42,15 @@ struct PointForce {
   double rtol, max_std;   // observability's thresholds (max_std NaN: none)
   bool adaptive;          // λ from the singular values (damping_value), so always the SVD
   Eigen::MatrixXd cov;    // the configured torque covariance Σ_τ (nv×nv), or empty
+  Eigen::VectorXd conf_std;  // the configured torque noise's std per joint (nv), or empty
+  double big_conf;           // its largest std along any direction [N·m] (NaN: none)
+  bool weigh;                // a weighted solve (ContactWrenchEstimator(weighted=True))
 
   PointForce(const std::string &text, int frame, std::vector<int> components, double damping,
-             double rtol_sq, double rtol_, double max_std_, bool adaptive_, CArr COV)
+             double rtol_sq, double rtol_, double max_std_, bool adaptive_, CArr COV, CArr STD,
+             double big, bool weighted)
       : rows(std::move(components)), lam(damping), rtol2(rtol_sq), rtol(rtol_),
-        max_std(max_std_), adaptive(adaptive_) {
+        max_std(max_std_), adaptive(adaptive_), big_conf(big), weigh(weighted) {
     model = parsed_model(text);
     nv = model.nv;
     k = static_cast<int>(rows.size());
@@ -57,6 +61,9 @@ struct PointForce {
       if (r < 0 || r > 5) throw std::invalid_argument("point force: components 0 to 5");
     if (COV.size() != 0 && COV.size() != static_cast<py::ssize_t>(nv) * nv)
       throw std::invalid_argument("point force: the covariance is nv×nv");
+    if (STD.size() != 0 && STD.size() != nv)
+      throw std::invalid_argument("point force: the std has nv values");
+    if (STD.size() != 0) conf_std = Eigen::Map<const Eigen::VectorXd>(STD.data(), nv);
     if (COV.size() != 0)
       cov = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic,
                                           Eigen::RowMajor>>(COV.data(), nv, nv);
@@ -181,26 +188,69 @@ struct PointForce {
     }
   }
 
+  // The per-sample inputs of a solve, as ContactWrenchEstimator.update sets them from the
+  // estimate's std row s (nv values, all NaN: none stated, then the configured noise): the
+  // weights w (weighted solve: w = 1/(c·σ), c = min 1/σ, all ≥ 1; nullptr: none), floor² =
+  // (largest σ / max_std)² (0 without max_std or noise; ∞ for a NaN σ), and for the SVD's
+  // noise criterion the mode (0 none, 1 the std in `noise`, 2 the configured covariance, 255
+  // the Python path: a stated σ holding NaN) with that std.
+  struct Inputs {
+    bool weighted;
+    double floor2;
+    int mode;
+  };
+  Inputs inputs(const double *s, double *sig, double *w, double *noise) const {
+    const bool stated = s != nullptr && !std::all_of(s, s + nv, [](double x) { return x != x; });
+    const bool has = stated || conf_std.size() != 0;
+    constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+    for (int i = 0; i < nv; ++i) sig[i] = stated ? s[i] : (conf_std.size() ? conf_std[i] : nan);
+    double top = sig[0], sum = 0.0;
+    for (int i = 0; i < nv; ++i) {  // np.max: NaN if any is NaN
+      top = (top != top || sig[i] != sig[i]) ? nan : std::max(top, sig[i]);
+      sum += sig[i];
+    }
+    double big = stated ? top : big_conf;
+    bool usable = false;
+    if (weigh) {
+      usable = has && std::isfinite(top) && top > 0.0 && std::isfinite(sum);
+      if (usable) {
+        double c = std::numeric_limits<double>::infinity();
+        for (int i = 0; i < nv; ++i) {
+          w[i] = 1.0 / std::max(sig[i], 1e-9 * top);
+          c = std::min(c, w[i]);
+        }
+        for (int i = 0; i < nv; ++i) w[i] /= c;
+        big = 1.0 / c;
+      }
+    }
+    Inputs in{usable, 0.0, 0};
+    if (max_std == max_std) {  // (NaN: no max_std, the noise judges nothing)
+      if (has) {
+        const double r = big / max_std;
+        in.floor2 = r != r ? std::numeric_limits<double>::infinity() : r * r;
+      }
+      in.mode = has ? 1 : 0;
+      if (!stated && !usable && has && cov.size() != 0) in.mode = 2;
+      for (int i = 0; i < nv; ++i) noise[i] = usable ? big : sig[i];
+      if (in.mode == 1 && !std::all_of(noise, noise + nv, [](double x) { return std::isfinite(x); }))
+        in.mode = 255;
+    }
+    return in;
+  }
+
   // (W (N, k) world axes [N, N·m], NaN where unobservable; ok (N,)): ok false where the Python
-  // path must solve. WEIGHT: (N, nv) per-joint weights w of the weighted solve (J·diag(w),
-  // w∘τ), or empty: none. MODE (N,) uint8, the noise the SVD judges by: 0 none, 1 the row of
-  // NOISE (N, nv) [N·m], 2 the configured covariance, other: the Python path; empty: no SVD
-  // here (every sample the bounds do not clear goes to Python).
-  py::tuple run(CArr Q, CArr TAU, CArr floor2, CArr WEIGHT, CArr NOISE,
-                py::array_t<std::uint8_t, py::array::c_style> MODE, int threads) const {
-    const py::ssize_t n = floor2.size();
-    if (Q.size() != n * nv || TAU.size() != n * nv ||
-        (WEIGHT.size() != 0 && WEIGHT.size() != n * nv) ||
-        (MODE.size() != 0 && MODE.size() != n) || (NOISE.size() != 0 && NOISE.size() != n * nv))
+  // path must solve (a stated std holding NaN). S: (N, nv) the estimates' std [N·m] (a row of
+  // NaN: none stated), or empty: none.
+  py::tuple run(CArr Q, CArr TAU, CArr S, int threads) const {
+    const py::ssize_t n = nv ? Q.size() / nv : 0;
+    if (Q.size() != n * nv || TAU.size() != n * nv || (S.size() != 0 && S.size() != n * nv))
       throw std::invalid_argument("point force run: wrong sizes");
-    const double *wp = WEIGHT.size() ? WEIGHT.data() : nullptr;
-    const double *np_ = NOISE.size() ? NOISE.data() : nullptr;
-    const std::uint8_t *mp = MODE.size() ? MODE.data() : nullptr;
+    const double *sp = S.size() ? S.data() : nullptr;
     py::array_t<double> out({n, static_cast<py::ssize_t>(k)});
     py::array_t<bool> ok(n);
     double *o = out.mutable_data();
     bool *okp = ok.mutable_data();
-    const double *qp = Q.data(), *tp = TAU.data(), *fp = floor2.data();
+    const double *qp = Q.data(), *tp = TAU.data();
     {
       py::gil_scoped_release release;
 #pragma omp parallel num_threads(team(threads, n))
@@ -208,17 +258,16 @@ struct PointForce {
         Data data(model);
         pinocchio::Data::Matrix6x J(6, nv);
         RowsMat L(k, nv);
-        Eigen::VectorXd tw(nv);
+        Eigen::VectorXd tw(nv), sig(nv), wt(nv), noise(nv);
 #pragma omp for schedule(static)
         for (py::ssize_t j = 0; j < n; ++j) {
           double *w = o + this->k * j;
-          problem(data, J, qp + j * nv, tp + j * nv, wp == nullptr ? nullptr : wp + j * nv, L,
-                  tw);
-          okp[j] = !adaptive && bounded(L, tw, fp[j], w);
-          const int mode = mp == nullptr ? 255 : mp[j];
-          if (!okp[j] && (mode == 0 || (mode == 1 && np_ != nullptr) ||
-                          (mode == 2 && cov.size() != 0))) {
-            svd_one(L, tw, mode, np_ == nullptr ? nullptr : np_ + j * nv, w);
+          const Inputs in = inputs(sp == nullptr ? nullptr : sp + j * nv, sig.data(), wt.data(),
+                                   noise.data());
+          problem(data, J, qp + j * nv, tp + j * nv, in.weighted ? wt.data() : nullptr, L, tw);
+          okp[j] = !adaptive && bounded(L, tw, in.floor2, w);
+          if (!okp[j] && in.mode != 255) {
+            svd_one(L, tw, in.mode, noise.data(), w);
             okp[j] = true;
           }
           if (!okp[j]) std::fill(w, w + this->k, 0.0);
@@ -232,7 +281,7 @@ struct PointForce {
 inline void bind(py::module_ &mod) {
   py::class_<PointForce>(mod, "PointForce")
       .def(py::init<const std::string &, int, std::vector<int>, double, double, double, double,
-                    bool, CArr>())
+                    bool, CArr, CArr, double, bool>())
       .def("run", &PointForce::run);
 }
 

@@ -439,11 +439,11 @@ class ContactWrenchEstimator:
         ok = np.ones(n, bool) if valid is None else np.asarray(valid, bool).reshape(n)
         stated = np.zeros(n, bool) if S is None else np.asarray(~np.isnan(S).all(axis=1))
         out, todo = np.zeros((n, 6)), np.arange(n)
-        fast = self._batch_inputs(S, stated) if BACKEND == "compiled" else None
-        if fast is not None:
+        if BACKEND == "compiled":  # the per-sample inputs (weights, floors) computed there
             nthreads = default_threads() if threads is None else max(1, int(threads))
+            S_in = np.zeros(0) if S is None else np.ascontiguousarray(S)
             W, good = self._batch_core().run(np.ascontiguousarray(Q), np.ascontiguousarray(T),
-                                             *fast, nthreads)  # fmt: skip
+                                             S_in, nthreads)  # fmt: skip
             if W.shape[1] == 6:
                 out = W  # every component estimated: the solve's own array
             else:
@@ -464,54 +464,11 @@ class ContactWrenchEstimator:
         """The compiled solve at this point (built on first use, again after set_point)."""
         if self._point_core is None:
             rows = [int(i) for i in np.flatnonzero(self.model_mask)]
-            conf = self._noise
-            cov = conf if conf is not None and conf.ndim == 2 else None
             self._point_core = point_force_core(
-                self._model, self._fid, rows, self._setup["lam"], self._rtol, self._max_std, cov
-            )
+                self._model, self._fid, rows, self._setup["lam"], self._rtol, self._max_std,
+                self._noise, self._big, self._weigh,
+            )  # fmt: skip
         return self._point_core
-
-    def _batch_inputs(self, S: FloatArray | None, stated: BoolArray) -> tuple:
-        """(floor², weights, noise, mode) per sample of the batch solve, as update sets them.
-
-        floor² = (largest σ / max_std)² (0 without max_std or noise; ∞ for a NaN σ); with
-        ``weighted``, w = 1/(c·σ) (c = min 1/σ) and the whitened noise 1/c (solve_weights).
-        For the SVD's noise criterion (only with max_std): mode 1, the solved problem's std in
-        ``noise``; 2, the configured covariance; 0, none; 255, the per-sample path (a NaN σ).
-        """
-        n, nv = len(stated), self.robot.nv
-        conf = self._noise
-        if conf is not None and conf.ndim == 2:  # a covariance: its diagonal's std
-            conf = np.sqrt(np.diagonal(conf))
-        sig = np.broadcast_to(np.nan if conf is None else conf, (n, nv)).copy()
-        if S is not None:
-            sig[stated] = S[stated]
-        has = stated | (conf is not None)
-        usable = np.zeros(n, bool)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            top = np.max(sig, axis=1)
-            big = np.where(stated, top, self._big)  # (a covariance's: its top eigenvalue)
-            weights = np.zeros((0, nv))
-            if self._weigh:
-                usable = has & np.isfinite(top) & (top > 0.0) & np.isfinite(sig.sum(axis=1))
-                inv = 1.0 / np.maximum(sig, 1e-9 * top[:, None])
-                c = np.min(inv, axis=1)
-                weights = np.where(usable[:, None], inv / c[:, None], 1.0)
-                big = np.where(usable, 1.0 / c, big)
-            if self._max_std is None:
-                floor2 = np.zeros(n)
-            else:
-                floor2 = np.where(has, (big / self._max_std) ** 2, 0.0)
-                floor2[np.isnan(floor2)] = math.inf
-        noise, mode = np.zeros((0, nv)), np.zeros(n, np.uint8)
-        if self._max_std is not None:
-            full = self._noise is not None and self._noise.ndim == 2
-            noise = np.where(usable[:, None], big[:, None], sig)
-            mode = np.where(has, 1, 0).astype(np.uint8)
-            mode[~stated & ~usable & has & full] = 2
-            mode[(mode == 1) & ~np.isfinite(noise).all(axis=1)] = 255
-        return (np.ascontiguousarray(floor2), np.ascontiguousarray(weights),
-                np.ascontiguousarray(noise), mode)  # fmt: skip
 
     def _noise_of(self, std: FloatArray | None) -> tuple[FloatArray | None, float]:
         """(noise, its max) for an estimate's ``std`` (None: the configured noise)."""
