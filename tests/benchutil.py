@@ -49,3 +49,14 @@ def check_finite(out):
     nums = numbers(out)
     assert nums
     assert all(math.isfinite(x) for x in nums)
+
+
+def check_table(rows, names, figure, compiled, compiled_only):
+    """A speed benchmark's table: exactly ``names``; every row's ``figure`` and x_floor > 0;
+    a row is None only without the compiled core and only if it is in ``compiled_only``."""
+    assert set(rows) == set(names)
+    for name, row in rows.items():
+        if row is None:
+            assert not compiled and name in compiled_only
+            continue
+        assert row[figure] > 0.0 and row["x_floor"] > 0.0

@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from benchutil import check_finite, run_quick
+from benchutil import check_finite, check_table, run_quick
 
 PER_SAMPLE = {"python_floor", "cpp_floor", "peer", "update", "step", "update_numpy"}
 BATCH = {"python_floor", "cpp_floor", "run_1", "run_all", "run_numpy"}
@@ -34,24 +34,13 @@ def test_observer_speed_quick() -> None:
         assert agree["numpy_vs_compiled"] <= 1e-12
 
     rows = out["per_sample"]
-    assert set(rows) == PER_SAMPLE
-    for name, row in rows.items():
-        if row is None:
-            assert not compiled and name in COMPILED_ONLY
-            continue
-        assert row["us"] > 0.0 and row["x_floor"] > 0.0
+    check_table(rows, PER_SAMPLE, "us", compiled, COMPILED_ONLY)
     assert rows["python_floor"]["x_floor"] == 1.0
     t = out["update_target"]
     assert t["target"] == 1.2 and isinstance(t["pass"], bool)
     assert (t["ratio"] is None) == (not compiled)
 
-    batch = out["batch"]
-    assert set(batch) == BATCH
-    for name, row in batch.items():
-        if row is None:
-            assert not compiled and name == "cpp_floor"
-            continue
-        assert row["samples_per_s"] > 0.0 and row["x_floor"] > 0.0
+    check_table(out["batch"], BATCH, "samples_per_s", compiled, {"cpp_floor"})
     assert out["run_target"]["target"] == 1_000_000.0
     assert isinstance(out["run_target"]["pass"], bool)
 

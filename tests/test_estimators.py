@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from benchutil import check_finite, run_quick
+from benchutil import check_finite, check_table, run_quick
 from forcesense.errors import InputError, NonFiniteError, ShapeError
 from forcesense.recording import Recording
 from forcesense.robot import load_robot
@@ -345,24 +345,13 @@ def test_benchmark_quick():
     assert agree["peer_vs_update"]["force_N"] <= 1e-6
 
     rows = out["per_sample"]
-    assert set(rows) == PER_SAMPLE
-    for name, row in rows.items():
-        if row is None:
-            assert not compiled and name in COMPILED_ONLY
-            continue
-        assert row["us"] > 0.0 and row["x_floor"] > 0.0
+    check_table(rows, PER_SAMPLE, "us", compiled, COMPILED_ONLY)
     assert rows["floor"]["x_floor"] == 1.0
     t = out["update_target"]
     assert t["target"] == 1.5 and isinstance(t["pass"], bool)
     assert (t["ratio"] is None) == (not compiled)
 
-    batch = out["batch"]
-    assert set(batch) == BATCH
-    for name, row in batch.items():
-        if row is None:
-            assert not compiled and name in COMPILED_ONLY
-            continue
-        assert row["samples_per_s"] > 0.0 and row["x_floor"] > 0.0
+    check_table(out["batch"], BATCH, "samples_per_s", compiled, COMPILED_ONLY)
     r = out["run_target"]
     assert r["target"] == 300_000.0 and isinstance(r["pass"], bool) and r["threads"] >= 1
 

@@ -3,8 +3,8 @@
 // damped solve (J·Jᵀ + λI)⁻¹·J·τ with the trace bounds that prove observability without an SVD
 // (forcesense/sensorless/contact/solve.py, _fast): closed form for a point force, an inverse of
 // the k×k matrix else. A sample the bounds do not clear goes to the SVD (solve.py's slow path
-// and observability.py's criteria, svd_one) in run(); a sample it cannot judge (a noise form
-// it is not given) is marked, and the Python path solves it.
+// and observability.py's criteria, svd_one) in run(); a sample whose stated std holds NaN is
+// marked, and the Python path solves it.
 #pragma once
 
 #include <pinocchio/algorithm/frames.hpp>

@@ -437,7 +437,6 @@ class ContactWrenchEstimator:
         Q = as_float_array(Q, "q", shape=(n, nv))
         S = None if std is None else as_float_array(std, "std", shape=(n, nv), finite=False)
         ok = np.ones(n, bool) if valid is None else np.asarray(valid, bool).reshape(n)
-        stated = np.zeros(n, bool) if S is None else np.asarray(~np.isnan(S).all(axis=1))
         out, todo = np.zeros((n, 6)), np.arange(n)
         if BACKEND == "compiled":  # the per-sample inputs (weights, floors) computed there
             nthreads = default_threads() if threads is None else max(1, int(threads))
@@ -449,8 +448,9 @@ class ContactWrenchEstimator:
             else:
                 out[:, self.model_mask] = W
             todo = np.flatnonzero(~good)
-        for k in todo.tolist():  # near a blind direction (or no compiled core): per sample
-            noise, bk = self._noise_of(S[k] if S is not None and stated[k] else None)
+        for k in todo.tolist():  # a stated std holding NaN (or no compiled core): per sample
+            row = None if S is None or np.isnan(S[k]).all() else S[k]  # all NaN: none stated
+            noise, bk = self._noise_of(row)
             tau = T[k].copy()
             tau.setflags(write=False)
             out[k] = self._solve_checked(Q[k], tau, noise, bk, None, bool(ok[k])).vector
