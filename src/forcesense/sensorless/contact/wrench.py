@@ -470,6 +470,27 @@ class ContactWrenchEstimator:
             )  # fmt: skip
         return self._point_core
 
+    def _fused_constants(self, std: FloatArray | None) -> tuple[float, FloatArray, dict[str, Any]]:
+        """The fused monitor step's constants for an estimate std (None: the configured noise).
+
+        floor², the weights of a weighted solve (empty: none) and the static fields of the
+        estimates, as :meth:`_solve_checked` and ``solve.solve_wrench`` set them.
+        """
+        noise, big = self._noise_of(std)
+        setup = self._setup
+        got = solve_weights(noise) if self._weigh else None
+        base: dict[str, Any] = dict(setup["fast"], damping=setup["lam"], noise=noise)
+        weights = np.zeros(0)
+        if got is not None:
+            weights, c = got
+            base["noise"], base["weights"] = self._unit * (1.0 / c), weights
+            big = 1.0 / c if self._max_std is not None else math.nan
+        floor2 = 0.0
+        if self._max_std is not None and base["noise"] is not None:
+            floor2 = (big / self._max_std) ** 2
+            floor2 = floor2 if floor2 == floor2 else math.inf
+        return floor2, np.ascontiguousarray(weights, dtype=float), base
+
     def _noise_of(self, std: FloatArray | None) -> tuple[FloatArray | None, float]:
         """(noise, its max) for an estimate's ``std`` (None: the configured noise)."""
         if std is None:

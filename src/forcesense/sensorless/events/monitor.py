@@ -40,7 +40,6 @@ from forcesense._core import default_threads, monitor_core
 from forcesense._validate import FloatArray, as_float_array
 from forcesense.errors import InputError
 from forcesense.recording import Recording
-from forcesense.sensorless.contact.solve import solve_weights
 from forcesense.sensorless.contact.wrench import ContactWrenchEstimate, ContactWrenchEstimator
 from forcesense.sensorless.estimation.estimator import ExternalTorqueEstimator, checked_time
 from forcesense.sensorless.estimation.inputs import check_plausible_recording
@@ -231,7 +230,7 @@ class ContactMonitor:
         base: dict[str, Any] = {}
         if contact is not None:
             point = contact._batch_core()
-            floor2, weights, base = self._point_constants(contact, est._fast_std)  # type: ignore[union-attr]
+            floor2, weights, base = contact._fused_constants(est._fast_std)  # type: ignore[union-attr]
         parts = (point, None if det is None else det._core)
         if self._fused is None or any(
             a is not b for a, b in zip(parts, self._fused_parts, strict=True)
@@ -241,25 +240,6 @@ class ContactMonitor:
             self._fused_parts = parts
         self._fused.arm(floor2, weights, base)
         return True
-
-    @staticmethod
-    def _point_constants(contact: ContactWrenchEstimator, std: FloatArray | None
-                         ) -> tuple[float, FloatArray, dict[str, Any]]:  # fmt: skip
-        """floor², weights and the static fields of the point force (solve.solve_wrench)."""
-        noise, big = contact._noise_of(std)
-        setup = contact._setup
-        got = solve_weights(noise) if contact._weigh else None
-        base: dict[str, Any] = dict(setup["fast"], damping=setup["lam"], noise=noise)
-        weights = np.zeros(0)
-        if got is not None:
-            weights, c = got
-            base["noise"], base["weights"] = contact._unit * (1.0 / c), weights
-            big = 1.0 / c if contact._max_std is not None else math.nan
-        floor2 = 0.0
-        if contact._max_std is not None and base["noise"] is not None:
-            floor2 = (big / contact._max_std) ** 2
-            floor2 = floor2 if floor2 == floor2 else math.inf
-        return floor2, np.ascontiguousarray(weights, dtype=float), base
 
     def _finish(self, sample: JointSample, e: ExternalTorqueEstimate,
                 wrench: ContactWrenchEstimate | None) -> MonitorState:  # fmt: skip
